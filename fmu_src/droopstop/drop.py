@@ -1,0 +1,315 @@
+"""Drop tests at zero rotor speed (thesis sections 3.3 and 4.4).
+
+Initial state (eq. 3.13): the blade rests cantilevered on a hinge locked at beta_0 with its static
+droop, at rest::
+
+    K_c w_0 = F_g + K_beta beta_0 e,     w_0' = 0
+
+and is released at t = 0 (hinged, free of the stop since beta_0 > beta_DS).  The time step defaults
+to the thesis rule dt = 1/4 dt_max with dt_max = 1/(2 omega_max) (eq. 4.8), omega_max the largest
+frequency used (the modes of the method, or the whole FE model in physical space).
+
+:func:`simulate_drop` returns a :class:`DropResult`: arrays on the output grid (hinge angle, tip
+deflection and velocity, strains at the gauges, contact flag, stop moment, energy terms), the
+contact events, counters and metadata; it writes CSV.  A solver failure ends the run with
+``status = 'failed'`` and the message, keeping the history up to the failure.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .blade import Blade
+from .dynamics import FREE, METHODS, ImpactSystem
+from .model import BladeModel
+from .solvers.base import ImpactSolver
+from .solvers.exact import ExactModalSolver
+from .solvers.newmark import NewmarkSolver
+
+__all__ = ["DropResult", "simulate_drop", "make_solver", "initial_state", "GAUGES_X_OVER_L"]
+
+GAUGES_X_OVER_L = (0.20, 0.30, 0.40)
+DEFAULT_MODES = {"physical": None, "swap_off": 6, "swap_on": 4, "swap_on_incorrect": 4, "exact": 4}
+
+
+def initial_state(model: BladeModel, beta0: float):
+    """Locked-hinge static droop at beta0 (eq. 3.13): (w0 (n,), v0 (n,))."""
+    w0 = np.linalg.solve(model.K_c, model.F_g + model.stop_load(beta0))
+    return w0, np.zeros_like(w0)
+
+
+def make_solver(system: ImpactSystem, w0, v0, status0=FREE, t0=0.0, dt=None, loads=None) -> ImpactSolver:
+    """The solver of ``system.method`` (Newmark for the four time-stepping methods, exact otherwise)."""
+    cls = ExactModalSolver if system.method == "exact" else NewmarkSolver
+    return cls(system, w0, v0, status0, t0, dt, loads)
+
+
+@dataclass
+class DropResult:
+    """Time history of a drop (SI units; arrays of length n_t unless noted).
+
+    Attributes
+    ----------
+    t, hinge_angle [rad], tip_deflection [m], tip_velocity [m/s], strain (n_t, n_g) [-],
+    contact (bool), stop_moment [N m], kinetic, elastic, stop_energy, gravity, dissipated,
+    impact_loss, external_work, mechanical [J]; events (list of ContactEvent); meta (dict);
+    status ('finished' or 'failed') and message.
+    """
+
+    t: np.ndarray
+    hinge_angle: np.ndarray
+    tip_deflection: np.ndarray
+    tip_velocity: np.ndarray
+    strain: np.ndarray
+    contact: np.ndarray
+    stop_moment: np.ndarray
+    kinetic: np.ndarray
+    elastic: np.ndarray
+    stop_energy: np.ndarray
+    gravity: np.ndarray
+    dissipated: np.ndarray
+    impact_loss: np.ndarray
+    external_work: np.ndarray
+    mechanical: np.ndarray
+    events: list
+    meta: dict = field(default_factory=dict)
+    status: str = "finished"
+    message: str = ""
+
+    SERIES = (
+        "hinge_angle",
+        "tip_deflection",
+        "tip_velocity",
+        "contact",
+        "stop_moment",
+        "kinetic",
+        "elastic",
+        "stop_energy",
+        "gravity",
+        "dissipated",
+        "impact_loss",
+        "external_work",
+        "mechanical",
+    )
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "finished"
+
+    @property
+    def total_energy(self) -> np.ndarray:
+        """E_mech + dissipated + impact loss - external work: constant when the books balance [J]."""
+        return self.mechanical + self.dissipated + self.impact_loss - self.external_work
+
+    @property
+    def length(self) -> float:
+        return float(self.meta["length"])
+
+    def columns(self) -> dict:
+        cols = {"time_s": self.t}
+        units = {
+            "hinge_angle": "rad",
+            "tip_deflection": "m",
+            "tip_velocity": "m_per_s",
+            "contact": "1",
+            "stop_moment": "N_m",
+        }
+        for name in self.SERIES:
+            cols[f"{name}_{units.get(name, 'J')}"] = getattr(self, name)
+        for k, x in enumerate(self.meta.get("gauges_x_over_L", [])):
+            cols[f"strain_{x:.2f}L"] = self.strain[:, k]
+        return cols
+
+    def to_csv(self, path) -> Path:
+        """Write the time history (one row per output time, SI units in the header) to ``path``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        cols = self.columns()
+        names = list(cols)
+        with path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(names)
+            for i in range(len(self.t)):
+                w.writerow([repr(float(cols[n][i])) for n in names])
+        return path
+
+    def peaks(self) -> dict:
+        """Peak quantities the thesis reports (normalised by L where it does)."""
+        L = self.length
+        t, beta, tip = self.t, self.hinge_angle, self.tip_deflection
+        first_contact = next((e.t for e in self.events if e.kind == "contact"), np.nan)
+        out = {
+            "max_down_tip_over_L": float(tip.min() / L),
+            "max_strain": [float(s) for s in self.strain.max(axis=0)] if self.strain.size else [],
+            "first_contact_s": float(first_contact),
+            "n_contacts": sum(1 for e in self.events if e.kind == "contact"),
+        }
+        # snap-up: maximum tip before first contact
+        pre = t <= (first_contact if np.isfinite(first_contact) else t[-1])
+        k = int(np.argmax(np.where(pre, tip, -np.inf)))
+        out["snap_up_over_L"] = float(tip[k] / L)
+        out["snap_up_time_s"] = float(t[k])
+        # rebounds: maxima of the hinge angle between a release and the next contact
+        rebounds = []
+        rel = [e for e in self.events if e.kind == "release"]
+        for e in rel:
+            nxt = next((c.t for c in self.events if c.kind == "contact" and c.t > e.t), t[-1])
+            sel = (t >= e.t) & (t <= nxt)
+            if np.any(sel):
+                i = np.flatnonzero(sel)[np.argmax(beta[sel])]
+                rebounds.append((float(t[i]), float(np.degrees(beta[i]))))
+        out["rebounds_deg"] = rebounds
+        out["first_rebound_deg"] = rebounds[0][1] if rebounds else float("nan")
+        return out
+
+
+def _check(name, value, lo=None, hi=None, lo_open=False, allowed=""):
+    if not np.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if lo is not None and (value <= lo if lo_open else value < lo):
+        raise ValueError(f"{name} must be {'>' if lo_open else '>='} {lo:g}{allowed}, got {value!r}")
+    if hi is not None and value > hi:
+        raise ValueError(f"{name} must be <= {hi:g}{allowed}, got {value!r}")
+
+
+def simulate_drop(
+    blade: Blade,
+    beta0: float,
+    method: str = "swap_on",
+    n_modes: int | None = None,
+    damping="modal",
+    t_end: float = 1.0,
+    output_dt: float = 1e-3,
+    dt: float | None = None,
+    n_elements: int = 24,
+    gauges_x_over_L=GAUGES_X_OVER_L,
+    loads=None,
+    flap_stop: bool = False,
+    model: BladeModel | None = None,
+) -> DropResult:
+    """Drop ``blade`` from hinge angle ``beta0`` [rad] and integrate to ``t_end`` [s].
+
+    Parameters
+    ----------
+    method : 'physical', 'swap_off', 'swap_on', 'swap_on_incorrect' or 'exact'
+    n_modes : modes per condition (modal methods); default 6 for swap_off, 4 for the others (thesis)
+    damping : 'none', 'modal' (Table 3-4 corrected), 'proportional' (fitted alpha, eta) or a Damping
+    output_dt : output interval [s]; outputs include t = 0 and t_end
+    dt : internal step [s] (default: thesis rule, eq. 4.8); unused by 'exact'
+    loads : external loads (None, callable f(t) -> (n,), or (times, values) table; see ExternalLoad)
+    model : an already built BladeModel of ``blade`` (skips re-assembly)
+    """
+    if not isinstance(blade, Blade):
+        raise ValueError(f"blade must be a Blade, got {type(blade).__name__}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    beta0 = float(beta0)
+    _check("beta0", beta0)
+    if not beta0 > blade.droop_stop_angle:
+        raise ValueError(
+            f"beta0 must be above the droop-stop angle beta_DS = {blade.droop_stop_angle!r} rad, got {beta0!r} rad"
+        )
+    if blade.flap_stop_angle is not None and flap_stop and not beta0 < blade.flap_stop_angle:
+        raise ValueError(
+            f"beta0 must be below the flap-stop angle beta_FS = {blade.flap_stop_angle!r} rad, got {beta0!r} rad"
+        )
+    if not beta0 < np.pi / 2:
+        raise ValueError(f"beta0 must be < pi/2 rad, got {beta0!r}")
+    _check("t_end", float(t_end), lo=0.0, lo_open=True, allowed=" s")
+    _check("output_dt", float(output_dt), lo=0.0, lo_open=True, allowed=" s")
+    if dt is not None:
+        _check("dt", float(dt), lo=0.0, lo_open=True, allowed=" s")
+    gauges = np.asarray(gauges_x_over_L, float)
+    if gauges.ndim != 1 or not np.all(np.isfinite(gauges)) or np.any((gauges < 0) | (gauges > 1)):
+        raise ValueError(f"gauges_x_over_L must be stations in [0, 1], got {gauges.tolist()!r}")
+    if model is None:
+        model = BladeModel(blade, n_elements)
+    nm = DEFAULT_MODES[method] if n_modes is None else n_modes
+    system = ImpactSystem(model, method, nm, damping, gauges * blade.length, flap_stop)
+    w0, v0 = initial_state(model, beta0)
+    solver = make_solver(system, w0, v0, FREE, 0.0, dt, loads)
+    n_out = int(np.floor(t_end / output_dt * (1 + 1e-12))) + 1
+    times = np.arange(n_out) * output_dt
+    if times[-1] < t_end * (1 - 1e-12):
+        times = np.append(times, t_end)
+    tic = time.perf_counter()
+    first = solver.snapshot()
+    snaps, ok, msg = solver.advance_through(times[1:])
+    snaps.insert(0, first)
+    status, message = ("finished", "") if ok else ("failed", msg)
+    rows = batch_rows(system, snaps)
+    wall = time.perf_counter() - tic
+    meta = {
+        "blade": blade.name,
+        "length": blade.length,
+        "beta0_rad": beta0,
+        "method": method,
+        "n_modes": system.n_modes,
+        "damping": system.damping.kind,
+        "dt": solver.dt,
+        "omega_max": system.omega_max,
+        "n_elements": model.mesh.n_elements,
+        "output_dt": float(output_dt),
+        "t_end": float(t_end),
+        "gauges_x_over_L": gauges.tolist(),
+        "counters": solver.counters,
+        "wall_time_s": wall,
+        "initial_energy": solver.initial_energy,
+        "rest_energy": system.rest_energy,
+    }
+    return _result(rows, solver.events, meta, status, message)
+
+
+def batch_rows(system: ImpactSystem, snaps: list) -> dict:
+    """Output columns of solver snapshots, computed per contact status in one vectorised pass."""
+    k = len(snaps)
+    t = np.array([s[0] for s in snaps])
+    status = np.array([s[1] for s in snaps], dtype=int)
+    cols: dict = {"t": t, "contact": status != FREE}
+    for i, name in enumerate(("dissipated", "impact_loss", "external_work", "n_contacts", "last_contact_time")):
+        cols[name] = np.array([s[4 + i] for s in snaps], dtype=float)
+    n_g = len(system.gauges)
+    for st in np.unique(status):
+        idx = np.flatnonzero(status == st)
+        X = np.vstack([snaps[i][2] for i in idx])
+        V = np.vstack([snaps[i][3] for i in idx])
+        out = system.batch_outputs(int(st), X, V)
+        for name, val in out.items():
+            if name not in cols:
+                cols[name] = np.zeros((k, n_g)) if name == "strain" else np.zeros(k)
+            cols[name][idx] = val
+    cols["mechanical"] = cols["kinetic"] + cols["elastic"] + cols["stop_energy"] + cols["gravity"]
+    return cols
+
+
+def _result(cols, events, meta, status, message) -> DropResult:
+    def col(name, dtype=float):
+        return np.asarray(cols[name], dtype=dtype)
+
+    strain = cols["strain"]
+    return DropResult(
+        t=col("t"),
+        hinge_angle=col("hinge_angle"),
+        tip_deflection=col("tip_deflection"),
+        tip_velocity=col("tip_velocity"),
+        strain=strain,
+        contact=col("contact", bool),
+        stop_moment=col("stop_moment"),
+        kinetic=col("kinetic"),
+        elastic=col("elastic"),
+        stop_energy=col("stop_energy"),
+        gravity=col("gravity"),
+        dissipated=col("dissipated"),
+        impact_loss=col("impact_loss"),
+        external_work=col("external_work"),
+        mechanical=col("mechanical"),
+        events=list(events),
+        meta=meta,
+        status=status,
+        message=message,
+    )

@@ -1,0 +1,386 @@
+"""Piecewise-linear impact dynamics in the coordinates of each integration method (thesis 2.4).
+
+In every contact status s (FREE, on the DROOP stop, on the FLAP stop) the equations of motion are
+linear in the method's coordinates x::
+
+    M_s x'' + C_s x' + K_s x = f_s + T_s^T F_ext(t),      w = o_s + T_s x          (physical DOFs)
+
+* physical:  x = w, T = I, K_FREE = K_h, K_stop = K_c, f_stop = F_g + K_beta beta_stop e (eq. 2.23, 2.25)
+* swap_off:  x = q_h (hinged modes, eq. 2.38); on a stop the spring is a modal load, treated implicitly:
+             K = Omega_h^2 + K_beta b b^T, f = Phi_h^T F_g + K_beta beta_stop b, b = Phi_h^T e  (eq. 2.37);
+             damping on a stop is the cantilevered damping projected on the hinged modes, Phi_h^T C_c Phi_h,
+             so that with all modes swap_off is exactly physical space
+* swap_on:   FREE: x = q_h; on a stop x = q_c (cantilevered modes, eq. 2.39), diagonal.  The stop angle is
+             carried by an offset o_s = rigid rotation to beta_stop, so that the truncated cantilevered modes
+             (which cannot rotate the hinge) describe bending about the stop; for beta_stop = 0 (the model
+             blade) this is exactly eq. 2.40-2.44.  At a switch both amplitudes are re-projected::
+
+                 q_c = Phi_c^T M (Phi_h q_h - o_c),   q_c' = Phi_c^T M Phi_h q_h'      (eq. 2.42)
+                 q_h = Phi_h^T M (Phi_c q_c + o_c),   q_h' = Phi_h^T M Phi_c q_c'      (eq. 2.44)
+
+* swap_on_incorrect: as swap_on but the amplitudes are copied unchanged at a switch (Fig. 2-4 top).
+  THIS IS THE WRONG METHOD, kept only to reproduce the thesis's section 4.2 artefacts.
+
+Events are gap functions g = (row . x + off) that change sign: in FREE the droop gap beta - beta_DS
+(and the flap gap beta_FS - beta) falling through zero means contact; on a stop the same gap rising
+through zero means release (the stop moment -K_beta g changes sign).
+
+Energy terms (all in J): kinetic 1/2 w'^T M w', elastic 1/2 w^T K_h w, stop 1/2 K_beta g^2 (on a stop),
+gravity -F_g^T w.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .damping import Damping
+from .modal import ModalBasis, modes
+from .model import BladeModel, Condition
+
+__all__ = [
+    "FREE",
+    "DROOP",
+    "FLAP",
+    "STATUS_NAMES",
+    "METHODS",
+    "GapEvent",
+    "Phase",
+    "ImpactSystem",
+    "build_system",
+]
+
+FREE, DROOP, FLAP = 0, 1, 2
+STATUS_NAMES = {FREE: "free", DROOP: "droop_stop", FLAP: "flap_stop"}
+CONDITION_OF = {FREE: Condition.HINGED, DROOP: Condition.CANTILEVERED, FLAP: Condition.FLAP}
+METHODS = ("physical", "swap_off", "swap_on", "swap_on_incorrect", "exact")
+
+
+@dataclass(frozen=True)
+class GapEvent:
+    """A directional event g = row . x + off: fires when g goes from > 0 to <= 0 (``falling``) or from
+    <= 0 to > 0 (rising); ``target`` is the status after the event, ``kind`` 'contact' or 'release'."""
+
+    row: np.ndarray
+    off: float
+    falling: bool
+    target: int
+    kind: str
+    stop: str  # 'droop' or 'flap'
+
+
+@dataclass
+class Phase:
+    """Linear system of one contact status in the method's coordinates (see module docstring).
+
+    Attributes (n_s = number of coordinates, n = physical DOFs)
+    ----------
+    M, C, K : (n_s, n_s)
+    f : (n_s,) constant generalised load (gravity + stop preload) [N or N m or modal]
+    T : (n, n_s) coordinates -> physical displacement;  o : (n,) physical offset
+    events : list of GapEvent
+    diagonal : bool, True when M = I and C, K are diagonal (modal swap_on, exact)
+    stop_angle : beta of the active stop [rad] (None in FREE)
+    """
+
+    status: int
+    M: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    f: np.ndarray
+    T: np.ndarray
+    o: np.ndarray
+    events: list
+    diagonal: bool
+    stop_angle: float | None
+    omega: np.ndarray | None = None  # diagonal systems: natural frequencies [rad/s]
+    c_diag: np.ndarray | None = None  # diagonal systems: 2 zeta omega [1/s]
+    _Minv: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def n(self) -> int:
+        return len(self.f)
+
+    def acceleration(self, x, v, f_ext_gen=None) -> np.ndarray:
+        """Equilibrium acceleration M^-1 (f + f_ext - C v - K x)."""
+        rhs = self.f - self.C @ v - self.K @ x
+        if f_ext_gen is not None:
+            rhs = rhs + f_ext_gen
+        if self.diagonal:
+            return rhs
+        if self._Minv is None:
+            self._Minv = np.linalg.inv(self.M)
+        return self._Minv @ rhs
+
+
+class ImpactSystem:
+    """The phases of one integration method plus outputs and energies in physical terms.
+
+    Parameters
+    ----------
+    model : BladeModel
+    method : one of METHODS
+    n_modes : int or None
+        Modes per condition for the modal methods (None: all).
+    damping : Damping, kind name or None
+    gauges : stations x [m] of the strain outputs
+    flap_stop : bool, include the flap stop events (blade.flap_stop_angle must be set)
+    """
+
+    def __init__(
+        self,
+        model: BladeModel,
+        method: str,
+        n_modes: int | None = None,
+        damping="modal",
+        gauges=(),
+        flap_stop: bool = False,
+    ):
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        self.model = model
+        self.method = method
+        self.damping = Damping.make(damping)
+        blade = model.blade
+        if flap_stop and blade.flap_stop_angle is None:
+            raise ValueError("flap_stop=True needs a blade with flap_stop_angle set")
+        self.flap_stop = bool(flap_stop)
+        self.beta_ds = blade.droop_stop_angle
+        self.beta_fs = blade.flap_stop_angle if flap_stop else None
+        n = model.n_dof
+        if method == "physical":
+            self.n_modes = None
+        else:
+            nm = n if n_modes is None else n_modes
+            if isinstance(nm, bool) or int(nm) != nm or not 1 <= nm <= n:
+                raise ValueError(f"n_modes must be an integer in [1, {n}] (the model's DOFs), got {n_modes!r}")
+            self.n_modes = int(nm)
+        self.full_hinged = modes(model, Condition.HINGED)
+        self.full_cant = modes(model, Condition.CANTILEVERED)
+        self.gauges = np.atleast_1d(np.asarray(gauges, float))
+        self.strain_rows = model.strain_rows(self.gauges) if len(self.gauges) else np.zeros((0, n))
+        self.phases = {FREE: self._phase(FREE)}
+        self.phases[DROOP] = self._phase(DROOP)
+        if self.flap_stop:
+            self.phases[FLAP] = self._phase(FLAP)
+        # rest energy: static equilibrium on the droop stop (the lowest energy state), for energy scales
+        w_rest = np.linalg.solve(model.K_c, model.F(Condition.CANTILEVERED))
+        self.rest_energy = self.mechanical_energy(w_rest, np.zeros(n), DROOP)
+
+    # ------------------------------------------------------------------ construction
+    @property
+    def basis_h(self) -> ModalBasis:
+        return self.full_hinged.truncate(self.n_modes)
+
+    @property
+    def basis_c(self) -> ModalBasis:
+        return self.full_cant.truncate(self.n_modes)
+
+    @property
+    def omega_max(self) -> float:
+        """Largest natural frequency used by the method [rad/s] (eq. 4.8's omega_max)."""
+        if self.method == "physical":
+            return float(max(self.full_hinged.omega[-1], self.full_cant.omega[-1]))
+        if self.method == "swap_off":
+            return float(self.basis_h.omega[-1])
+        return float(max(self.basis_h.omega[-1], self.basis_c.omega[-1]))
+
+    def thesis_dt(self) -> float:
+        """Default time step: 1/4 of dt_max = 1/(2 omega_max) (eq. 4.8 and section 4.4) [s]."""
+        return 0.25 / (2.0 * self.omega_max)
+
+    def _stop_angle(self, status: int):
+        return {FREE: None, DROOP: self.beta_ds, FLAP: self.beta_fs}[status]
+
+    def _events(self, status: int, T: np.ndarray, o: np.ndarray) -> list:
+        e = self.model.e_beta
+        row = e @ T  # beta = row . x + e . o
+        b0 = float(e @ o)
+        ev = []
+        if status == FREE:
+            ev.append(GapEvent(row, b0 - self.beta_ds, True, DROOP, "contact", "droop"))
+            if self.flap_stop:
+                ev.append(GapEvent(-row, self.beta_fs - b0, True, FLAP, "contact", "flap"))
+        elif status == DROOP:
+            ev.append(GapEvent(row, b0 - self.beta_ds, False, FREE, "release", "droop"))
+        else:
+            ev.append(GapEvent(-row, self.beta_fs - b0, False, FREE, "release", "flap"))
+        return ev
+
+    def _phase(self, status: int) -> Phase:
+        m = self.model
+        n = m.n_dof
+        cond = CONDITION_OF[status]
+        stop = self._stop_angle(status)
+        Fg = m.F_g
+        Fstop = np.zeros(n) if stop is None else m.stop_load(stop)
+        zero = np.zeros(n)
+        if self.method == "physical":
+            K = m.K_h if status == FREE else m.K_c
+            basis = self.full_hinged if status == FREE else self.full_cant
+            C = self.damping.matrix(m, cond, basis)
+            T = np.eye(n)
+            return Phase(status, m.M, C, K, Fg + Fstop, T, zero, self._events(status, T, zero), False, stop)
+        if self.method == "swap_off" or status == FREE:
+            B = self.basis_h
+            T = B.phi
+            c = self.damping.modal_coefficients(Condition.HINGED, B.omega)
+            K = np.diag(B.omega**2)
+            f = T.T @ Fg
+            C = np.diag(c)
+            if status != FREE:
+                b = T.T @ m.e_beta
+                K = K + m.K_beta * np.outer(b, b)
+                f = f + T.T @ Fstop
+                if self.damping.kind != "none":
+                    # on the stop the blade is cantilevered: use the cantilevered damping, projected on
+                    # the hinged modes (with all modes this is exactly physical space)
+                    C = T.T @ self.damping.matrix(m, cond, self.full_cant) @ T
+            diag = status == FREE
+            return Phase(
+                status,
+                np.eye(B.n_modes),
+                C,
+                K,
+                f,
+                T,
+                zero,
+                self._events(status, T, zero),
+                diag,
+                stop,
+                omega=B.omega if diag else None,
+                c_diag=c if diag else None,
+            )
+        # swap_on / swap_on_incorrect / exact on a stop: cantilevered modes about the rigid rotation to the stop
+        B = self.basis_c
+        T = B.phi
+        o = m.rigid_rotation(stop)
+        c = self.damping.modal_coefficients(cond, B.omega)
+        # K_c o = K_beta beta_stop e exactly, so the preload cancels: f = Phi_c^T (F_g + Fstop - K_c o)
+        f = T.T @ (Fg + Fstop - m.K_c @ o)
+        return Phase(
+            status,
+            np.eye(B.n_modes),
+            np.diag(c),
+            np.diag(B.omega**2),
+            f,
+            T,
+            o,
+            self._events(status, T, o),
+            True,
+            stop,
+            omega=B.omega,
+            c_diag=c,
+        )
+
+    # ------------------------------------------------------------------ switching
+    def transfer(self, src: int, dst: int, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Coordinates after switching from status ``src`` to ``dst`` (acceleration is recomputed by the caller)."""
+        if self.method in ("physical", "swap_off"):
+            return x, v
+        a, b = self.phases[src], self.phases[dst]
+        if self.method == "swap_on_incorrect":
+            # the historical error: keep the numbers, change the shapes (thesis Fig. 2-4 top)
+            return x.copy(), v.copy()
+        MT = self.model.M @ a.T
+        P = b.T.T @ MT  # Phi_dst^T M Phi_src
+        x2 = P @ x + b.T.T @ (self.model.M @ (a.o - b.o))
+        return x2, P @ v
+
+    # ------------------------------------------------------------------ outputs
+    def physical(self, status: int, x: np.ndarray, v: np.ndarray):
+        ph = self.phases[status]
+        return ph.o + ph.T @ x, ph.T @ v
+
+    def stop_moment(self, status: int, w: np.ndarray) -> float:
+        """Moment of the active stop on the blade about the hinge, positive nose-up [N m]."""
+        stop = self._stop_angle(status)
+        if stop is None:
+            return 0.0
+        return float(-self.model.K_beta * (self.model.hinge_angle(w) - stop))
+
+    def mechanical_energy(self, w, v, status: int) -> float:
+        k, el, st, gr = self.energy_terms(w, v, status)
+        return k + el + st + gr
+
+    def energy_terms(self, w, v, status: int):
+        """(kinetic, elastic, stop, gravity) [J] of physical state (w, v) in ``status``."""
+        m = self.model
+        stop = self._stop_angle(status)
+        st = 0.0 if stop is None else 0.5 * m.K_beta * float(m.hinge_angle(w) - stop) ** 2
+        return float(m.kinetic_energy(v)), float(m.strain_energy(w)), st, float(m.gravity_energy(w))
+
+    def _output_ops(self, status: int) -> dict:
+        """Output operators of a phase in its own coordinates (precomputed once)."""
+        cache = self.__dict__.setdefault("_ops_cache", {})
+        ops = cache.get(status)
+        if ops is None:
+            m, ph = self.model, self.phases[status]
+            T, o = ph.T, ph.o
+            stop = self._stop_angle(status)
+            ops = {
+                "beta": (m.e_beta @ T, float(m.e_beta @ o)),
+                "tip": (m.tip_row @ T, float(m.tip_row @ o)),
+                "strain": (self.strain_rows @ T, self.strain_rows @ o),
+                "MT": T.T @ m.M @ T,
+                "KT": T.T @ m.K_h @ T,
+                "Ko": T.T @ m.K_h @ o,
+                "oKo": float(o @ m.K_h @ o),
+                "FT": T.T @ m.F_g,
+                "Fo": float(m.F_g @ o),
+                "stop": stop,
+            }
+            cache[status] = ops
+        return ops
+
+    def batch_outputs(self, status: int, X: np.ndarray, V: np.ndarray) -> dict:
+        """Outputs of k states of one status, X and V of shape (k, n_s); every entry is an array (k,)
+        except 'strain' (k, n_g): hinge_angle [rad], hinge_rate [rad/s], tip_deflection [m],
+        tip_velocity [m/s], strain [-], stop_moment [N m], kinetic, elastic, stop_energy, gravity [J]."""
+        ops = self._output_ops(status)
+        X = np.atleast_2d(X)
+        V = np.atleast_2d(V)
+        rb, ob = ops["beta"]
+        rt, ot = ops["tip"]
+        Sr, So = ops["strain"]
+        beta = X @ rb + ob
+        stop = ops["stop"]
+        KB = self.model.K_beta
+        if stop is None:
+            moment = np.zeros(len(beta))
+            st = np.zeros(len(beta))
+        else:
+            moment = -KB * (beta - stop)
+            st = 0.5 * KB * (beta - stop) ** 2
+        return {
+            "hinge_angle": beta,
+            "hinge_rate": V @ rb,
+            "tip_deflection": X @ rt + ot,
+            "tip_velocity": V @ rt,
+            "strain": X @ Sr.T + So,
+            "stop_moment": moment,
+            "kinetic": 0.5 * np.einsum("ki,ij,kj->k", V, ops["MT"], V),
+            "elastic": 0.5 * np.einsum("ki,ij,kj->k", X, ops["KT"], X) + X @ ops["Ko"] + 0.5 * ops["oKo"],
+            "stop_energy": st,
+            "gravity": -(X @ ops["FT"] + ops["Fo"]),
+        }
+
+    def outputs(self, status: int, x: np.ndarray, v: np.ndarray) -> dict:
+        """Physical outputs of one state (see :meth:`batch_outputs`), as floats, plus the status."""
+        out = {k: (val[0] if k == "strain" else float(val[0])) for k, val in self.batch_outputs(status, x, v).items()}
+        out["status"] = status
+        return out
+
+    def project_physical(self, status: int, w: np.ndarray, v: np.ndarray):
+        """Method coordinates of a physical state (w, v) in ``status`` (M-orthogonal projection for modes)."""
+        ph = self.phases[status]
+        if self.method == "physical":
+            return w.copy(), v.copy()
+        PT = ph.T.T @ self.model.M
+        return PT @ (w - ph.o), PT @ v
+
+
+def build_system(model, method, n_modes=None, damping="modal", gauges=(), flap_stop=False) -> ImpactSystem:
+    """Convenience constructor of :class:`ImpactSystem`."""
+    return ImpactSystem(model, method, n_modes, damping, gauges, flap_stop)

@@ -1,0 +1,318 @@
+"""One solver contract for every impact integrator (in the style of scipy.integrate's OdeSolver).
+
+A solver is built from an :class:`~droopstop.dynamics.ImpactSystem` and an initial physical state.
+The public :meth:`ImpactSolver.step` and :meth:`ImpactSolver.advance_to` handle status, counters and
+failures; each method implements ``_step_impl(h) -> (ok, message)`` (and may override
+``_advance_impl``).  A numerical failure is a status ('failed') with a message, never an exception;
+the state stays at the last good point so that the history computed so far is kept.
+
+Energy balance kept by every solver (J)::
+
+    E_mech(t) + D_damping(t) + E_impact_loss(t) - W_external(t) = E_mech(0)
+
+E_impact_loss collects the jumps of E_mech at mode switches (positive = energy removed).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..dynamics import FREE, STATUS_NAMES, ImpactSystem
+
+__all__ = ["ContactEvent", "ImpactSolver", "ExternalLoad", "RUNNING", "FAILED"]
+
+RUNNING, FAILED = "running", "failed"
+
+
+@dataclass(frozen=True)
+class ContactEvent:
+    """A contact or release: time [s], kind, stop, hinge rate [rad/s], energy jump at the switch [J]."""
+
+    t: float
+    kind: str
+    stop: str
+    hinge_rate: float
+    energy_jump: float
+
+
+class ExternalLoad:
+    """Time-varying external load on the physical DOFs.
+
+    ``spec`` is None, a callable ``f(t) -> (n,)`` [N, N m on the free DOFs], or a table
+    ``(times (k,), values (k, n))`` interpolated linearly and held constant outside its range.
+    """
+
+    def __init__(self, spec, n_dof: int):
+        self.callable = None
+        self.table = None
+        if spec is None:
+            pass
+        elif callable(spec):
+            self.callable = spec
+        else:
+            try:
+                times, values = spec
+            except (TypeError, ValueError):
+                raise ValueError("loads must be None, a callable f(t) or a table (times, values)") from None
+            times = np.asarray(times, float)
+            values = np.asarray(values, float)
+            if times.ndim != 1 or len(times) < 1 or values.shape != (len(times), n_dof):
+                raise ValueError(
+                    f"load table must be times (k,) and values (k, {n_dof}), got {times.shape} and {values.shape}"
+                )
+            if not (np.all(np.isfinite(times)) and np.all(np.isfinite(values))):
+                raise ValueError("load table must be finite (NaN or inf found)")
+            if np.any(np.diff(times) <= 0):
+                raise ValueError("load table times must be strictly increasing")
+            self.table = (times, values)
+        self.n_dof = n_dof
+
+    @property
+    def active(self) -> bool:
+        return self.callable is not None or self.table is not None
+
+    def __call__(self, t: float) -> np.ndarray:
+        if self.callable is not None:
+            f = np.asarray(self.callable(t), float)
+            if f.shape != (self.n_dof,):
+                raise ValueError(f"load callable must return shape ({self.n_dof},), got {f.shape} at t = {t!r}")
+            return f
+        if self.table is not None:
+            times, values = self.table
+            if t <= times[0]:
+                return values[0].copy()
+            if t >= times[-1]:
+                return values[-1].copy()
+            k = int(np.searchsorted(times, t, side="right") - 1)
+            s = (t - times[k]) / (times[k + 1] - times[k])
+            return values[k] + s * (values[k + 1] - values[k])
+        return np.zeros(self.n_dof)
+
+
+class ImpactSolver:
+    """Base class: status, counters, events, energy bookkeeping and the stepping contract.
+
+    Parameters
+    ----------
+    system : ImpactSystem
+    w0, v0 : (n,) initial physical displacement [m, rad] and velocity
+    status0 : initial contact status (FREE, DROOP or FLAP)
+    t0 : initial time [s]
+    dt : nominal internal step [s] (methods with a time step)
+    loads : external load spec (see :class:`ExternalLoad`)
+    """
+
+    name = "base"
+
+    def __init__(self, system: ImpactSystem, w0, v0, status0: int = FREE, t0: float = 0.0, dt=None, loads=None):
+        self.system = system
+        n = system.model.n_dof
+        w0 = np.asarray(w0, float)
+        v0 = np.asarray(v0, float)
+        if w0.shape != (n,) or v0.shape != (n,):
+            raise ValueError(f"initial state must have shape ({n},), got {w0.shape} and {v0.shape}")
+        if not (np.all(np.isfinite(w0)) and np.all(np.isfinite(v0))):
+            raise ValueError("initial state must be finite (NaN or inf found)")
+        if status0 not in system.phases:
+            raise ValueError(f"initial status must be one of {sorted(system.phases)}, got {status0!r}")
+        if not np.isfinite(t0):
+            raise ValueError(f"t0 must be finite, got {t0!r}")
+        if dt is not None and not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite time step > 0 s, got {dt!r}")
+        self.loads = ExternalLoad(loads, n)
+        self.t = float(t0)
+        self.t0 = float(t0)
+        self.dt = None if dt is None else float(dt)
+        self.status_flag = RUNNING
+        self.message = ""
+        self.n_steps = 0
+        self.n_factorizations = 0
+        self.n_contacts = 0
+        self.n_releases = 0
+        self.events: list[ContactEvent] = []
+        self.dissipated = 0.0
+        self.impact_loss = 0.0
+        self.external_work = 0.0
+        self.contact = status0
+        self._init_state(w0, v0, status0)
+        out = self.outputs()
+        self.initial_energy = out["kinetic"] + out["elastic"] + out["stop_energy"] + out["gravity"]
+
+    # ------------------------------------------------------------------ to implement
+    def _init_state(self, w0, v0, status0):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _step_impl(self, h: float):  # pragma: no cover - abstract
+        """Advance by at most ``h`` (ending early at an event); return (ok, message)."""
+        raise NotImplementedError
+
+    def _state_xv(self):  # pragma: no cover - abstract
+        """Current (x, v) in the coordinates of the current status."""
+        raise NotImplementedError
+
+    def _advance_impl(self, t_target: float):
+        """Default: substeps of equal size <= dt, re-planned after each event."""
+        while self.t < t_target and self.status_flag == RUNNING:
+            remaining = t_target - self.t
+            n = max(1, int(np.ceil(remaining / self.dt * (1.0 - 1e-12))))
+            h = remaining / n
+            t_start = self.t
+            for k in range(n):
+                before = len(self.events)
+                ok, msg = self.step(h if k < n - 1 else t_target - self.t)
+                if not ok:
+                    return False, msg
+                if len(self.events) != before:
+                    break  # re-plan from the event time
+                if k < n - 1:
+                    # keep time on the planned grid (no accumulated round-off)
+                    self.t = t_start + (k + 1) * h
+            else:
+                self.t = t_target
+        return self.status_flag == RUNNING, self.message
+
+    # ------------------------------------------------------------------ public contract
+    @property
+    def status(self) -> str:
+        return self.status_flag
+
+    def step(self, h: float | None = None):
+        """One internal step of at most ``h`` (default dt).  Returns (ok, message)."""
+        if self.status_flag != RUNNING:
+            return False, f"solver is {self.status_flag}: {self.message}"
+        h = self.dt if h is None else float(h)
+        if h is None or not (np.isfinite(h) and h > 0):
+            return self._fail(f"step size must be finite and > 0 s, got {h!r}")
+        try:
+            ok, msg = self._step_impl(h)
+        except (FloatingPointError, np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+            return self._fail(f"{type(exc).__name__} at t = {self.t:.9g} s: {exc}")
+        if not ok:
+            return self._fail(msg)
+        self.n_steps += 1
+        return True, msg
+
+    def advance_to(self, t_target: float):
+        """Integrate up to ``t_target`` [s] (events located inside the steps).  Returns (ok, message)."""
+        if self.status_flag != RUNNING:
+            return False, f"solver is {self.status_flag}: {self.message}"
+        t_target = float(t_target)
+        if not np.isfinite(t_target):
+            return self._fail(f"target time must be finite, got {t_target!r}")
+        if t_target < self.t - 1e-12 * max(1.0, abs(self.t)):
+            return False, f"target time {t_target!r} s is before the current time {self.t!r} s"
+        if t_target <= self.t:
+            return True, ""
+        try:
+            return self._advance_impl(t_target)
+        except (FloatingPointError, np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+            return self._fail(f"{type(exc).__name__} at t = {self.t:.9g} s: {exc}")
+
+    def advance_through(self, times) -> tuple[list, bool, str]:
+        """Advance through increasing output ``times`` [s], taking a :meth:`snapshot` at each.
+
+        Returns (snapshots, ok, message); on failure the snapshots up to the failure are kept.
+        Equivalent to calling :meth:`advance_to` and :meth:`snapshot` per time (methods may batch it).
+        """
+        snaps = []
+        for tk in times:
+            ok, msg = self.advance_to(float(tk))
+            if not ok:
+                return snaps, False, msg
+            snaps.append(self.snapshot())
+        return snaps, True, ""
+
+    def _fail(self, message: str):
+        self.status_flag = FAILED
+        self.message = message
+        return False, message
+
+    def snapshot(self) -> tuple:
+        """Cheap record of the current point for batch output: (t, status, x, v, dissipated,
+        impact_loss, external_work, n_contacts, last_contact_time)."""
+        x, v = self._state_xv()
+        return (self.t, self.contact, x.copy(), v.copy(), *self._books(), self.n_contacts, self.last_contact_time)
+
+    def _books(self):
+        """(dissipated, impact_loss, external_work) up to the current time [J]."""
+        return self.dissipated, self.impact_loss, self.external_work
+
+    @property
+    def last_contact_time(self) -> float:
+        for ev in reversed(self.events):
+            if ev.kind == "contact":
+                return ev.t
+        return float("nan")
+
+    def outputs(self) -> dict:
+        """Current outputs (see :meth:`ImpactSystem.outputs`) plus time and energy bookkeeping."""
+        x, v = self._state_xv()
+        out = self.system.outputs(self.contact, x, v)
+        diss, loss, work = self._books()
+        out["t"] = self.t
+        out["contact"] = self.contact != FREE
+        out["dissipated"] = diss
+        out["impact_loss"] = loss
+        out["external_work"] = work
+        mech = out["kinetic"] + out["elastic"] + out["stop_energy"] + out["gravity"]
+        out["mechanical"] = mech
+        out["balance"] = mech + diss + loss - work
+        out["n_contacts"] = self.n_contacts
+        out["last_contact_time"] = self.last_contact_time
+        return out
+
+    @property
+    def counters(self) -> dict:
+        return {
+            "steps": self.n_steps,
+            "factorizations": self.n_factorizations,
+            "contacts": self.n_contacts,
+            "releases": self.n_releases,
+        }
+
+    def _record_event(self, kind: str, stop: str, hinge_rate: float, e_before: float, e_after: float):
+        jump = e_before - e_after
+        self.impact_loss += jump
+        if kind == "contact":
+            self.n_contacts += 1
+        else:
+            self.n_releases += 1
+        self.events.append(ContactEvent(self.t, kind, stop, float(hinge_rate), float(jump)))
+
+    # ------------------------------------------------------------------ state (for FMU get/set state)
+    def get_state(self) -> dict:
+        """A deep copy of the full internal state (plain Python / numpy data)."""
+        return copy.deepcopy(self._state_dict())
+
+    def set_state(self, state: dict) -> None:
+        self._load_state_dict(copy.deepcopy(state))
+
+    _BASE_FIELDS = (
+        "t",
+        "status_flag",
+        "message",
+        "n_steps",
+        "n_factorizations",
+        "n_contacts",
+        "n_releases",
+        "dissipated",
+        "impact_loss",
+        "external_work",
+        "contact",
+    )
+
+    def _state_dict(self) -> dict:
+        d = {k: getattr(self, k) for k in self._BASE_FIELDS}
+        d["events"] = [(e.t, e.kind, e.stop, e.hinge_rate, e.energy_jump) for e in self.events]
+        return d
+
+    def _load_state_dict(self, d: dict) -> None:
+        for k in self._BASE_FIELDS:
+            setattr(self, k, d[k])
+        self.events = [ContactEvent(*e) for e in d["events"]]
+
+    def describe(self) -> str:
+        return f"{self.name} at t = {self.t:.6g} s, {STATUS_NAMES[self.contact]}, {self.counters}"

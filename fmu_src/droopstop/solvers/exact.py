@@ -1,0 +1,402 @@
+"""Event-driven exact modal integration (beyond the thesis): closed-form phases between contacts.
+
+Within a phase the swap-on modal equations are uncoupled, q_r'' + c_r q_r' + omega_r^2 q_r = f_r(s),
+with f_r constant or linear in time between load-table points, so each mode has a closed form:
+
+* omega > 0: q = a + b s + u(s), b = f1/omega^2, a = (f0 - c b)/omega^2, u the damped free response
+  (under-, critically or over-damped by zeta = c / (2 omega));
+* omega = 0 (hinged rigid-body mode): q = q0 + v0 s + f0 s^2/2 + f1 s^3/6 (c = 0), or the
+  exponential approach to the drift velocity (c > 0).
+
+Events: the gap g(s) = row . q(s) + off is sampled on a grid anchored at the phase start with
+spacing 1/(4 omega_max) of the modes that enter g.  A sign change brackets a crossing; an interval
+without one is excluded only when the cubic Hermite interpolant of g (from g and g') stays on the
+safe side by more than the rigorous bound max|g''''| d^4 / 384, otherwise it is subdivided.  The
+first crossing is refined by ``scipy.optimize.brentq``.  Switches re-project displacements and
+velocities exactly as swap_on does.  Search windows are anchored at the phase start and never
+depend on the requested output times, so outputs do not depend on the output interval.
+
+Damping dissipation per mode comes from the exact modal energy identity (no quadrature)::
+
+    c int q'^2 ds = -[1/2 q'^2 + 1/2 omega^2 q^2] + [f q] - f1 int q ds
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..dynamics import ImpactSystem
+from ._util import hermite_extremum
+from .base import RUNNING, ImpactSolver
+
+__all__ = ["ExactModalSolver", "ModalSolution", "modal_response"]
+
+WINDOW_SAMPLES = 1024
+
+
+class ModalSolution:
+    """Closed-form response of uncoupled modes from s = 0, coefficients precomputed once.
+
+    Parameters (arrays (m,))
+    ----------
+    q0, v0 : initial amplitudes and rates;  f0, f1 : load f(s) = f0 + f1 s
+    omega : natural frequencies [rad/s];  c : damping coefficients 2 zeta omega [1/s]
+
+    Attribute ``m4`` (m,) bounds |q''''(s)| for all s >= 0 (used by the event search).
+    """
+
+    def __init__(self, q0, v0, f0, f1, omega, c):
+        q0, v0, f0, f1, w, c = (np.asarray(a, float) for a in (q0, v0, f0, f1, omega, c))
+        self.m = len(w)
+        pos = w > 0
+        wp = np.where(pos, w, 1.0)
+        zeta = np.where(pos, c / (2.0 * wp), 0.0)
+        self.i_und = np.flatnonzero(pos & (zeta < 1.0))
+        self.i_crit = np.flatnonzero(pos & (zeta == 1.0))
+        self.i_over = np.flatnonzero(pos & (zeta > 1.0))
+        self.i_pos = np.flatnonzero(pos)
+        self.i_rf = np.flatnonzero(~pos & (c == 0.0))
+        self.i_rd = np.flatnonzero(~pos & (c != 0.0))
+        self.c = c
+        m4 = np.zeros(self.m)
+        b = np.where(pos, f1 / wp**2, 0.0)
+        a_ = np.where(pos, (f0 - c * b) / wp**2, 0.0)
+        u0, ud0 = q0 - a_, v0 - b
+        self.a_, self.b, self.u0, self.ud0, self.w2 = a_, b, u0, ud0, w * w
+        sig = 0.5 * c
+        i = self.i_und
+        wd = w[i] * np.sqrt(1.0 - zeta[i] ** 2)
+        self.und = (sig[i], wd, u0[i], (ud0[i] + sig[i] * u0[i]) / wd)
+        m4[i] = w[i] ** 4 * np.hypot(self.und[2], self.und[3])
+        i = self.i_crit
+        r = -sig[i]
+        self.crit = (r, u0[i], ud0[i] - r * u0[i])
+        m4[i] = r**4 * np.abs(self.crit[1]) + np.abs(r) ** 3 * np.abs(self.crit[2]) * (1.0 / np.e + 4.0)
+        i = self.i_over
+        sq = np.sqrt(zeta[i] ** 2 - 1.0)
+        r1, r2 = -w[i] * (zeta[i] - sq), -w[i] * (zeta[i] + sq)
+        B = (ud0[i] - r1 * u0[i]) / (r2 - r1)
+        self.over = (r1, r2, u0[i] - B, B)
+        m4[i] = r1**4 * np.abs(u0[i] - B) + r2**4 * np.abs(B)
+        i = self.i_rf
+        self.rf = (q0[i], v0[i], f0[i], f1[i])  # a cubic at most: its fourth derivative vanishes
+        i = self.i_rd
+        k = c[i]
+        p0 = (f0[i] - f1[i] / k) / k if len(i) else k
+        self.rd = (k, q0[i], v0[i], p0, f1[i])
+        m4[i] = np.abs(k) ** 3 * np.abs(v0[i] - p0)
+        self.m4 = m4
+
+    def __call__(self, s, integral: bool = False):
+        """q, q' (and the integral of q from 0 when ``integral``) at times ``s`` (k,) -> arrays (k, m)."""
+        s = np.asarray(s, float).reshape(-1, 1)
+        nk = s.shape[0]
+        q = np.empty((nk, self.m))
+        qd = np.empty((nk, self.m))
+        iq = np.empty((nk, self.m)) if integral else None
+        if len(self.i_und):
+            sig, wd, A, B = self.und
+            e = np.exp(-sig * s)
+            cs, sn = np.cos(wd * s), np.sin(wd * s)
+            q[:, self.i_und] = e * (A * cs + B * sn)
+            qd[:, self.i_und] = e * ((-sig * A + wd * B) * cs + (-sig * B - wd * A) * sn)
+        if len(self.i_crit):
+            r, A, B = self.crit
+            e = np.exp(r * s)
+            q[:, self.i_crit] = e * (A + B * s)
+            qd[:, self.i_crit] = e * (r * (A + B * s) + B)
+        if len(self.i_over):
+            r1, r2, A, B = self.over
+            e1, e2 = np.exp(r1 * s), np.exp(r2 * s)
+            q[:, self.i_over] = A * e1 + B * e2
+            qd[:, self.i_over] = A * r1 * e1 + B * r2 * e2
+        p = self.i_pos
+        if len(p):
+            u, ud = q[:, p], qd[:, p]
+            a_, b = self.a_[p], self.b[p]
+            if integral:
+                # int u ds = -(u' + c u)/omega^2 between 0 and s (from the homogeneous ODE)
+                cp = self.c[p]
+                iu = -((ud + cp * u) - (self.ud0[p] + cp * self.u0[p])) / self.w2[p]
+                iq[:, p] = a_ * s + 0.5 * b * s * s + iu
+            q[:, p] = a_ + b * s + u
+            qd[:, p] = b + ud
+        if len(self.i_rf):
+            q0, v0, f0, f1 = self.rf
+            i = self.i_rf
+            q[:, i] = q0 + v0 * s + f0 * s**2 / 2 + f1 * s**3 / 6
+            qd[:, i] = v0 + f0 * s + f1 * s**2 / 2
+            if integral:
+                iq[:, i] = q0 * s + v0 * s**2 / 2 + f0 * s**3 / 6 + f1 * s**4 / 24
+        if len(self.i_rd):
+            # q'' + k q' = f0 + f1 s  ->  q' = p0 + f1 s / k + (v0 - p0) e^{-k s}
+            k, q0, v0, p0, f1 = self.rd
+            e = np.exp(-k * s)
+            one = (1 - e) / k
+            i = self.i_rd
+            qd[:, i] = p0 + f1 * s / k + (v0 - p0) * e
+            q[:, i] = q0 + p0 * s + f1 * s**2 / (2 * k) + (v0 - p0) * one
+            if integral:
+                iq[:, i] = q0 * s + p0 * s**2 / 2 + f1 * s**3 / (6 * k) + (v0 - p0) * (s - one) / k
+        return (q, qd, iq) if integral else (q, qd)
+
+
+def modal_response(q0, v0, f0, f1, omega, c, s):
+    """Closed-form q, q', int q of uncoupled modes at times ``s`` (k,): arrays (k, m)."""
+    return ModalSolution(q0, v0, f0, f1, omega, c)(s, integral=True)
+
+
+class ExactModalSolver(ImpactSolver):
+    """Closed-form, event-driven integration of the swap-on modal model (method 'exact').
+
+    ``dt`` is not used for accuracy; the solution is exact in time for the truncated modal model.
+    """
+
+    name = "exact"
+
+    def __init__(self, system: ImpactSystem, w0, v0, status0=0, t0=0.0, dt=None, loads=None):
+        if system.method != "exact":
+            raise ValueError(f"ExactModalSolver needs an ImpactSystem built with method='exact', got {system.method!r}")
+        super().__init__(system, w0, v0, status0, t0, dt, loads)
+
+    def _init_state(self, w0, v0, status0):
+        if self.loads.callable is not None:
+            raise ValueError(
+                "the exact method needs piecewise-linear loads: pass a table (times, values), not a callable"
+            )
+        x, v = self.system.project_physical(status0, w0, v0)
+        self._start_phase(status0, self.t, x, v)
+
+    # ------------------------------------------------------------------ phases
+    def _start_phase(self, status, tau, x, v):
+        self.contact = status
+        self.tau = float(tau)
+        self.x0 = np.asarray(x, float).copy()
+        self.v0 = np.asarray(v, float).copy()
+        self.searched = self.tau  # events before this time have been excluded
+        self._set_segment()
+
+    def _set_segment(self):
+        """Load segment starting at tau: modal f0 (incl. the phase constant) and slope f1, and its end time."""
+        ph = self.system.phases[self.contact]
+        self.seg_end = np.inf
+        f0 = ph.f.copy()
+        f1 = np.zeros_like(f0)
+        if self.loads.table is not None:
+            times, values = self.loads.table
+            Tt = ph.T.T
+            if self.tau < times[0]:
+                f0 += Tt @ values[0]
+                self.seg_end = float(times[0])
+            elif self.tau >= times[-1]:
+                f0 += Tt @ values[-1]
+            else:
+                k = int(np.searchsorted(times, self.tau, side="right") - 1)
+                slope = (values[k + 1] - values[k]) / (times[k + 1] - times[k])
+                f0 += Tt @ (values[k] + (self.tau - times[k]) * slope)
+                f1 = Tt @ slope
+                self.seg_end = float(times[k + 1])
+        self.f0, self.f1 = f0, f1
+        self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag)
+        self._window = None  # cached ((searched, w_end), hit) of the current search window
+
+    def _eval(self, s, integral=False):
+        return self.sol(np.atleast_1d(s), integral)
+
+    def _state_xv(self):
+        q, qd = self._eval([self.t - self.tau])
+        return q[0], qd[0]
+
+    def _segment_energy(self, s_end):
+        """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity."""
+        ph = self.system.phases[self.contact]
+        q, qd, iq = self._eval([0.0, s_end], integral=True)
+        fe0 = self.f0 - ph.f  # external part of the load at the segment start
+        f1 = self.f1
+        q0, q1, v0, v1 = q[0], q[1], qd[0], qd[1]
+        w2 = ph.omega**2
+        f_end = self.f0 + f1 * s_end
+        # c int q'^2 = -[1/2 q'^2 + 1/2 w^2 q^2] + [f q] - f1 int q
+        diss = -(0.5 * (v1**2 - v0**2) + 0.5 * w2 * (q1**2 - q0**2)) + (f_end * q1 - self.f0 * q0) - f1 * iq[1]
+        # external work int f_ext q' = [f_ext q] - f1 int q
+        work = ((fe0 + f1 * s_end) * q1 - fe0 * q0) - f1 * iq[1]
+        return float(np.sum(diss)), float(np.sum(work))
+
+    # ------------------------------------------------------------------ event search
+    def _gap_fn(self, ev):
+        def g(s):
+            q, _ = self._eval(np.atleast_1d(s))
+            return q @ ev.row + ev.off
+
+        return g
+
+    def _spacing(self, ev) -> float:
+        ph = self.system.phases[self.contact]
+        active = np.abs(ev.row) > 1e-12 * max(np.abs(ev.row).max(), 1e-300)
+        wmax = float(ph.omega[active].max()) if np.any(active) else 0.0
+        return 1e-3 if wmax <= 0 else min(1e-3, 0.25 / wmax)
+
+    def _fired(self, ev, g0, g1) -> bool:
+        return (g0 > 0 >= g1) if ev.falling else (g0 <= 0 < g1)
+
+    def _search(self, ev, s_lo, s_hi):
+        """First time s in (s_lo, s_hi] where ``ev`` fires, or None (grid anchored at s = 0)."""
+        g = self._gap_fn(ev)
+        d = self._spacing(ev)
+        g4 = float(np.abs(ev.row) @ self.sol.m4)
+        g_start = float(g(0.0)[0])
+        k0 = int(np.floor(s_lo / d))
+        k1 = int(np.ceil(s_hi / d))
+        for ka in range(k0, k1, WINDOW_SAMPLES):
+            kb = min(ka + WINDOW_SAMPLES, k1)
+            s = np.arange(ka, kb + 1) * d
+            s[0] = max(s[0], s_lo)
+            if kb == k1:
+                s[-1] = min(s[-1], s_hi)
+            hit = self._scan(ev, g, s, g4, g_start, depth=0)
+            if hit is not None:
+                return hit
+        return None
+
+    def _scan(self, ev, g, s, g4, g_start, depth):
+        """First crossing on the sample points ``s``; suspicious intervals are subdivided (8 levels)."""
+        q, qd = self._eval(s)
+        gv = q @ ev.row + ev.off
+        dv = qd @ ev.row
+        if s[0] == 0.0:
+            gv[0] = g_start
+        ga, gb = gv[:-1], gv[1:]
+        if ev.falling:
+            fired = (ga > 0) & (gb <= 0)
+            safe_side = ga > 0
+        else:
+            fired = (ga <= 0) & (gb > 0)
+            safe_side = ga <= 0
+        h = np.diff(s)
+        err = g4 * h**4 / 384.0
+        ext = hermite_extremum(ga, gb, dv[:-1], dv[1:], h, ev.falling)
+        suspicious = ~fired & safe_side & ((ext - err <= 0) if ev.falling else (ext + err > 0))
+        for i in np.flatnonzero(fired | suspicious):
+            a, b = s[i], s[i + 1]
+            if fired[i]:
+                return self._refine(ev, g, a, b, ga[i])
+            if depth < 8 and b - a > 1e-13 * max(b, 1e-300):
+                hit = self._scan(ev, g, np.linspace(a, b, 9), g4, g_start, depth + 1)
+                if hit is not None:
+                    return hit
+        return None
+
+    def _refine(self, ev, g, a, b, ga):
+        def gf(x):
+            return float(g(x)[0])
+
+        xtol = 1e-15 * max(b, 1e-300)
+        r = brentq(gf, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
+        step = max(abs(r) * 4 * np.finfo(float).eps, xtol)
+        for _ in range(80):
+            if self._fired(ev, ga, gf(r)):
+                return r
+            r = min(b, r + step)
+            step *= 2
+        return b
+
+    def _next_event(self, s_hi):
+        """Earliest event of the phase in (searched - tau, s_hi]: (event, s) or None."""
+        ph = self.system.phases[self.contact]
+        s_lo = self.searched - self.tau
+        best = None
+        for ev in ph.events:
+            s = self._search(ev, s_lo, s_hi)
+            if s is not None and (best is None or s < best[1]):
+                best = (ev, s)
+        return best
+
+    # ------------------------------------------------------------------ stepping
+    def _horizon(self) -> float:
+        """Search window length: fixed, anchored at the phase start (independent of output times)."""
+        ph = self.system.phases[self.contact]
+        return WINDOW_SAMPLES * min(self._spacing(ev) for ev in ph.events)
+
+    def _step_impl(self, h):
+        """Advance to the next of: event, load-table point, or t + h (windows searched in order)."""
+        t_goal = self.t + h
+        while True:
+            win = self._horizon()
+            j = int(np.floor((self.searched - self.tau) / win + 1e-12))
+            w_end = min(self.tau + (j + 1) * win, self.seg_end)
+            key = (self.searched, w_end)
+            if self._window is not None and self._window[0] == key:
+                hit = self._window[1]
+            else:
+                hit = self._next_event(w_end - self.tau)
+                self._window = (key, hit)
+            if hit is not None:
+                ev, s = hit
+                if self.tau + s <= t_goal:
+                    self._do_event(ev, s)
+                    return True, f"{ev.kind} ({ev.stop}) at t = {self.t:.9g} s"
+                self.t = t_goal
+                return True, ""
+            if w_end >= self.seg_end and self.seg_end <= t_goal:
+                self._end_segment()
+                continue
+            if w_end >= t_goal:
+                self.t = t_goal
+                return True, ""
+            self.searched = w_end
+
+    def _advance_impl(self, t_target):
+        while self.t < t_target and self.status_flag == RUNNING:
+            ok, msg = self.step(t_target - self.t)
+            if not ok:
+                return False, msg
+        if self.status_flag == RUNNING:
+            self.t = t_target
+        return self.status_flag == RUNNING, self.message
+
+    def _do_event(self, ev, s):
+        d, wk = self._segment_energy(s)
+        self.dissipated += d
+        self.external_work += wk
+        status = self.contact
+        self.t = self.tau + s
+        q, qd = self._eval([s])
+        x, v = q[0], qd[0]
+        sysm = self.system
+        w, wd = sysm.physical(status, x, v)
+        e_before = sysm.mechanical_energy(w, wd, status)
+        x2, v2 = sysm.transfer(status, ev.target, x, v)
+        self._start_phase(ev.target, self.t, x2, v2)
+        w2, wd2 = sysm.physical(ev.target, x2, v2)
+        e_after = sysm.mechanical_energy(w2, wd2, ev.target)
+        self._record_event(ev.kind, ev.stop, float(sysm.model.hinge_angle(wd)), e_before, e_after)
+
+    def _end_segment(self):
+        """Close the load segment at seg_end and restart the phase there (same status)."""
+        s = self.seg_end - self.tau
+        d, wk = self._segment_energy(s)
+        self.dissipated += d
+        self.external_work += wk
+        q, qd = self._eval([s])
+        self.t = self.seg_end
+        self._start_phase(self.contact, self.seg_end, q[0], qd[0])
+
+    def _books(self):
+        # dissipation and external work of the current phase up to the current time
+        d, wk = self._segment_energy(self.t - self.tau)
+        return self.dissipated + d, self.impact_loss, self.external_work + wk
+
+    # ------------------------------------------------------------------ state
+    def _state_dict(self):
+        d = super()._state_dict()
+        d.update(tau=self.tau, x0=self.x0.copy(), v0=self.v0.copy(), searched=self.searched)
+        return d
+
+    def _load_state_dict(self, d):
+        super()._load_state_dict(d)
+        self.tau = float(d["tau"])
+        self.x0 = np.asarray(d["x0"], float).copy()
+        self.v0 = np.asarray(d["v0"], float).copy()
+        self._set_segment()
+        self.searched = float(d["searched"])

@@ -1,0 +1,524 @@
+"""Newmark average-acceleration integration (beta = 1/4, gamma = 1/2; thesis ref. 28) with contact
+located inside the step.
+
+For the linear system of the current status, M x'' + C x' + K x = f(t), one step of size h is::
+
+    K_eff a1 = f1 - C (v0 + h/2 a0) - K (x0 + h v0 + h^2/4 a0),   K_eff = M + h/2 C + h^2/4 K
+    v1 = v0 + h/2 (a0 + a1),   x1 = x0 + h v0 + h^2/4 (a0 + a1)
+
+i.e. z1 = A(h) z0 + B(h) f1 with z = [x, v, a]; A and B are built once per (status, h) from one
+LU factorisation (``scipy.linalg.lu_factor``).  The scheme conserves the discrete energy
+1/2 v^T M v + 1/2 x^T K x - f^T x exactly for constant f, and the damping loss of a step is exactly
+h v_bar^T C v_bar with v_bar = (v0 + v1)/2, which is what the solver books as dissipation.
+
+Contact: after a trial step the gap functions of the status are checked; on a sign change (or a dip
+found from the cubic Hermite interpolant of the gap) the sub-step size h* where the gap is zero is
+root-found with ``scipy.optimize.brentq`` on the Newmark map itself, the step is shortened to h*, the
+status is switched (with the method's transfer of amplitudes), and the acceleration is recomputed
+from equilibrium.  Switching exactly at a zero gap means the penalty spring never starts compressed,
+so no energy is created at contact.
+"""
+
+from __future__ import annotations
+
+import bisect
+from collections import OrderedDict
+
+import numpy as np
+from scipy.linalg import lu_factor, lu_solve
+from scipy.optimize import brentq
+
+from ..dynamics import STATUS_NAMES
+from ._util import hermite_extremum
+from .base import RUNNING, ImpactSolver
+
+__all__ = ["NewmarkSolver"]
+
+ZENO_LIMIT = 200  # consecutive events closer than 1e-9 dt -> failure (contact chatter with no progress)
+BLOCK = 64  # steps advanced at once through precomputed powers A^k when no event is near
+
+
+class NewmarkSolver(ImpactSolver):
+    """Newmark integration of any non-exact method of :class:`~droopstop.dynamics.ImpactSystem`."""
+
+    name = "newmark"
+    _cache_size = 16
+
+    def _init_state(self, w0, v0, status0):
+        if self.dt is None:
+            self.dt = self.system.thesis_dt()
+        self._ops: OrderedDict = OrderedDict()
+        self._pows: OrderedDict = OrderedDict()
+        x, v = self.system.project_physical(status0, w0, v0)
+        self._set_xv(status0, x, v)
+        self._zeno = 0
+
+    # ------------------------------------------------------------------ helpers
+    def _f_ext(self, phase, t):
+        if not self.loads.active:
+            return None
+        return phase.T.T @ self.loads(t)
+
+    def _set_xv(self, status, x, v):
+        ph = self.system.phases[status]
+        a = ph.acceleration(x, v, self._f_ext(ph, self.t))
+        self.contact = status
+        self.z = np.concatenate([x, v, a])
+
+    def _state_xv(self):
+        n = self.system.phases[self.contact].n
+        return self.z[:n], self.z[n : 2 * n]
+
+    def _operator(self, status: int, h: float, cache: bool = True):
+        """(A (3n,3n), B (3n,n), c (3n,)) of one Newmark step of size h in ``status``."""
+        key = (status, h)
+        op = self._ops.get(key)
+        if op is not None:
+            self._ops.move_to_end(key)
+            return op
+        ph = self.system.phases[status]
+        n = ph.n
+        M, C, K = ph.M, ph.C, ph.K
+        Keff = M + 0.5 * h * C + 0.25 * h * h * K
+        self.n_factorizations += 1
+        if ph.diagonal:
+            inv = 1.0 / np.diag(Keff)
+            G_x = -(inv * np.diag(K))[:, None] * np.eye(n)
+            G_v = -(inv * (np.diag(C) + h * np.diag(K)))[:, None] * np.eye(n)
+            G_a = -(inv * (0.5 * h * np.diag(C) + 0.25 * h * h * np.diag(K)))[:, None] * np.eye(n)
+            Kinv = np.diag(inv)
+        else:
+            lu = lu_factor(Keff)
+            G_x = -lu_solve(lu, K)
+            G_v = -lu_solve(lu, C + h * K)
+            G_a = -lu_solve(lu, 0.5 * h * C + 0.25 * h * h * K)
+            Kinv = lu_solve(lu, np.eye(n))
+        eye = np.eye(n)
+        A = np.zeros((3 * n, 3 * n))
+        # a1 row block
+        A[2 * n :, :n] = G_x
+        A[2 * n :, n : 2 * n] = G_v
+        A[2 * n :, 2 * n :] = G_a
+        # v1 = v0 + h/2 (a0 + a1)
+        A[n : 2 * n, :n] = 0.5 * h * G_x
+        A[n : 2 * n, n : 2 * n] = eye + 0.5 * h * G_v
+        A[n : 2 * n, 2 * n :] = 0.5 * h * (eye + G_a)
+        # x1 = x0 + h v0 + h^2/4 (a0 + a1)
+        A[:n, :n] = eye + 0.25 * h * h * G_x
+        A[:n, n : 2 * n] = h * eye + 0.25 * h * h * G_v
+        A[:n, 2 * n :] = 0.25 * h * h * (eye + G_a)
+        B = np.vstack([0.25 * h * h * Kinv, 0.5 * h * Kinv, Kinv])
+        op = (A, B, B @ ph.f)
+        if cache:
+            self._ops[key] = op
+            if len(self._ops) > self._cache_size:
+                self._ops.popitem(last=False)
+        return op
+
+    def _trial(self, status, z0, t0, h, cache=True):
+        """Newmark step of size h from z0: the cached operator for regular steps, the direct formula
+        (one factorisation, one solve) for the one-off sub-steps of event location."""
+        if not cache and (status, h) not in self._ops:
+            return self._direct(status, z0, t0, h)
+        A, B, c = self._operator(status, h, cache)
+        z1 = A @ z0 + c
+        fe = None
+        if self.loads.active:
+            fe = self._f_ext(self.system.phases[status], t0 + h)
+            z1 = z1 + B @ fe
+        return z1, fe
+
+    def _direct(self, status, z0, t0, h):
+        ph = self.system.phases[status]
+        n = ph.n
+        x0, v0, a0 = z0[:n], z0[n : 2 * n], z0[2 * n :]
+        f1 = ph.f
+        fe = None
+        if self.loads.active:
+            fe = self._f_ext(ph, t0 + h)
+            f1 = f1 + fe
+        rhs = f1 - ph.C @ (v0 + 0.5 * h * a0) - ph.K @ (x0 + h * v0 + 0.25 * h * h * a0)
+        self.n_factorizations += 1
+        if ph.diagonal:
+            a1 = rhs / (1.0 + 0.5 * h * np.diag(ph.C) + 0.25 * h * h * np.diag(ph.K))
+        else:
+            a1 = lu_solve(lu_factor(ph.M + 0.5 * h * ph.C + 0.25 * h * h * ph.K), rhs)
+        v1 = v0 + 0.5 * h * (a0 + a1)
+        x1 = x0 + h * v0 + 0.25 * h * h * (a0 + a1)
+        return np.concatenate([x1, v1, a1]), fe
+
+    # ------------------------------------------------------------------ block stepping
+    def _powers(self, status: int, h: float, m: int):
+        """Stacked A^1..A^m ((m*3n, 3n), built lazily up to BLOCK) and the particular parts (m, 3n)
+        of m constant-load steps of size h."""
+        key = (status, h)
+        pw = self._pows.get(key)
+        if pw is None:
+            A, _, c = self._operator(status, h)
+            size = A.shape[0]
+            pw = [np.empty((BLOCK, size, size)), np.empty((BLOCK, size)), 1, A, c]
+            pw[0][0], pw[1][0] = A, c
+            self._pows[key] = pw
+            if len(self._pows) > 4:
+                self._pows.popitem(last=False)
+        else:
+            self._pows.move_to_end(key)
+        P, S, built, A, c = pw
+        for k in range(built, m):
+            P[k] = A @ P[k - 1]
+            S[k] = A @ S[k - 1] + c
+        pw[2] = max(built, m)
+        size = A.shape[0]
+        return P[:m].reshape(m * size, size), S[:m]
+
+    def _block(self, h: float, m: int, keep=None) -> int:
+        """Advance up to ``m`` event-free steps of size h at once; returns how many were committed
+        (fewer than m when the next step may contain an event, which the caller then takes singly).
+
+        ``keep`` (optional list of step indices 1..m) collects snapshots after those steps as
+        (index, x, v, dissipated) tuples in ``self._kept``.
+        """
+        ph = self.system.phases[self.contact]
+        n = ph.n
+        P, S = self._powers(self.contact, h, m)
+        z0 = self.z
+        Z = (P @ z0).reshape(m, 3 * n) + S
+        if not np.all(np.isfinite(Z)):
+            return 0  # let the single step report the failure
+        X, V = Z[:, :n], Z[:, n : 2 * n]
+        j = m
+        Gp = np.empty(m)
+        Dp = np.empty(m)
+        for ev in ph.events:
+            G = X @ ev.row + ev.off
+            D = V @ ev.row
+            Gp[0] = float(ev.row @ z0[:n]) + ev.off
+            Dp[0] = float(ev.row @ z0[n : 2 * n])
+            Gp[1:] = G[:-1]
+            Dp[1:] = D[:-1]
+            if ev.falling:
+                flag = (Gp > 0) & (G <= 0)
+                dip = (Gp > 0) & (G > 0) & (Dp < 0) & (D > 0)
+            else:
+                flag = (Gp <= 0) & (G > 0)
+                dip = (Gp <= 0) & (G <= 0) & (Dp > 0) & (D < 0)
+            cand = np.flatnonzero(dip)
+            if len(cand):
+                # an interior extremum: flag it when the cubic Hermite interpolant crosses zero
+                ext = hermite_extremum(Gp[cand], G[cand], Dp[cand], D[cand], h, ev.falling)
+                flag[cand[(ext <= 0) if ev.falling else (ext > 0)]] = True
+            hit = np.flatnonzero(flag)
+            if len(hit):
+                j = min(j, int(hit[0]))
+        if j == 0:
+            return 0
+        Vp = np.empty((j, n))
+        Vp[0] = z0[n : 2 * n]
+        Vp[1:] = V[: j - 1]
+        vbar = 0.5 * (Vp + V[:j])
+        step_diss = h * np.einsum("ki,ij,kj->k", vbar, ph.C, vbar)
+        if keep:
+            cum = self.dissipated + np.cumsum(step_diss)
+            for i in keep:
+                if i <= j:
+                    self._kept.append((i, X[i - 1].copy(), V[i - 1].copy(), float(cum[i - 1])))
+        self.dissipated += float(step_diss.sum())
+        self.z = Z[j - 1].copy()
+        self.n_steps += j
+        return j
+
+    def advance_through(self, times, record: bool = True):
+        """Advance through increasing output times, snapshot at each (see the base class).
+
+        Step plan, the same whether the times come one by one (:meth:`advance_to`, the FMU) or all
+        at once (:func:`~droopstop.drop.simulate_drop`): an interval [t, T] starting on an output
+        time is split into n = ceil((T - t)/dt) equal steps h; after an event inside it, the rest
+        of the interval continues with the same h and a last shorter step lands on T.  Runs of
+        intervals with the same h are advanced in blocks of up to BLOCK steps.
+        """
+        if self.loads.active:
+            return ImpactSolver.advance_through(self, times) if record else self._loads_advance(times)
+        tarr = np.asarray(times, dtype=float)
+        times = tarr.tolist()
+        snaps: list = []
+        i = 0
+        while i < len(times):
+            if self.status_flag != RUNNING:
+                return snaps, False, self.message
+            if times[i] < self.t - 1e-12 * max(1.0, abs(self.t)):
+                return snaps, False, f"target time {times[i]!r} s is before the current time {self.t!r} s"
+            if times[i] <= self.t:
+                if record:
+                    snaps.append(self.snapshot())
+                i += 1
+                continue
+            t_anchor = self.t
+            n0 = max(1, int(np.ceil((times[i] - t_anchor) / self.dt * (1.0 - 1e-12))))
+            h = (times[i] - t_anchor) / n0
+            # cumulative step counts at times[i], times[i+1], ... while the step stays the same
+            gaps = np.diff(tarr[i : i + 4096])
+            nj = np.maximum(1, np.ceil(gaps / self.dt * (1.0 - 1e-12)).astype(int))
+            same = np.abs(gaps / nj - h) <= 1e-9 * h
+            n_same = len(same) if np.all(same) else int(np.argmin(same))
+            marks = [n0] + (n0 + np.cumsum(nj[:n_same])).tolist()
+            total = marks[-1]
+            k = 0  # steps done in this run
+            m_idx = 0  # next mark
+            while k < total:
+                m = min(BLOCK, total - k)
+                hi = bisect.bisect_right(marks, k + m, lo=m_idx)
+                keep = [mk - k for mk in marks[m_idx:hi]] if record else None
+                self._kept = []
+                done = self._block(h, m, keep) if m > 1 else 0
+                for _idx, x, v, diss in self._kept:
+                    self.t = times[i + m_idx]
+                    snaps.append(self._snap_from(x, v, diss))
+                    m_idx += 1
+                if not record:
+                    m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
+                k += done
+                self.t = t_anchor + k * h
+                if k >= total:
+                    break
+                # the next step may hold an event: take it singly
+                before = len(self.events)
+                ok, msg = self.step(h)
+                if not ok:
+                    return snaps, False, msg
+                if len(self.events) != before:
+                    # finish the current interval from the event time with the same h
+                    T = times[i + m_idx]
+                    ok, msg = self._finish(T, h)
+                    if not ok:
+                        return snaps, False, msg
+                    if record:
+                        snaps.append(self.snapshot())
+                    m_idx += 1
+                    break
+                k += 1
+                self.t = t_anchor + k * h
+                if k == marks[m_idx]:
+                    self.t = times[i + m_idx]
+                    if record:
+                        snaps.append(self.snapshot())
+                    m_idx += 1
+            else:
+                self.t = times[i + len(marks) - 1]
+            if k >= total:
+                self.t = times[i + len(marks) - 1]
+            i += m_idx
+        return snaps, True, ""
+
+    def _finish(self, T: float, h: float):
+        """From an event time to output time T: steps of h (blocks where possible), the last one
+        shortened to land exactly on T; further events inside are handled the same way."""
+        while self.t < T and self.status_flag == RUNNING:
+            rem = T - self.t
+            n_full = int(np.floor(rem / h * (1.0 + 1e-12)))
+            if n_full >= 1 and rem - n_full * h <= 1e-9 * h:
+                n_full -= 1  # the remainder is round-off: let the last step land on T
+            t0 = self.t
+            k = 0
+            while k < n_full:
+                m = min(BLOCK, n_full - k)
+                done = self._block(h, m) if m > 1 else 0
+                k += done
+                self.t = t0 + k * h
+                if k >= n_full:
+                    break
+                before = len(self.events)
+                ok, msg = self.step(h)
+                if not ok:
+                    return False, msg
+                if len(self.events) != before:
+                    break  # new event: re-plan the remainder from its time
+                k += 1
+                self.t = t0 + k * h
+            else:
+                before = len(self.events)
+                ok, msg = self.step(T - self.t)
+                if not ok:
+                    return False, msg
+                if len(self.events) == before:
+                    self.t = T
+        return self.status_flag == RUNNING, self.message
+
+    def _loads_advance(self, times):
+        for tk in times:
+            ok, msg = ImpactSolver._advance_impl(self, float(tk))
+            if not ok:
+                return [], False, msg
+        return [], True, ""
+
+    def _snap_from(self, x, v, diss):
+        return (
+            self.t,
+            self.contact,
+            x,
+            v,
+            diss,
+            self.impact_loss,
+            self.external_work,
+            self.n_contacts,
+            self.last_contact_time,
+        )
+
+    def _advance_impl(self, t_target: float):
+        _, ok, msg = self.advance_through([t_target], record=False)
+        return ok, msg
+
+    # ------------------------------------------------------------------ the step
+    def _step_impl(self, h):
+        ph = self.system.phases[self.contact]
+        z0, t0 = self.z, self.t
+        z1, fe1 = self._trial(self.contact, z0, t0, h)
+        if not np.all(np.isfinite(z1)):
+            return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
+        hit = self._first_event(ph, z0, z1, h)
+        if hit is None:
+            self._commit(ph, z0, z1, h, fe1)
+            self._zeno = 0
+            return True, ""
+        ev, h_star, z_star, fe_star = hit
+        self._commit(ph, z0, z_star, h_star, fe_star)
+        self._zeno = self._zeno + 1 if h_star < 1e-9 * self.dt else 0
+        if self._zeno > ZENO_LIMIT:
+            return False, f"contact chatter without progress at t = {self.t:.9g} s ({ZENO_LIMIT} events in a row)"
+        self._switch(ph, ev)
+        return True, f"{ev.kind} ({ev.stop}) at t = {self.t:.9g} s"
+
+    def _commit(self, ph, z0, z1, h, fe1):
+        n = ph.n
+        vbar = 0.5 * (z0[n : 2 * n] + z1[n : 2 * n])
+        self.dissipated += h * float(vbar @ (ph.C @ vbar))
+        if fe1 is not None:
+            fe0 = self._f_ext(ph, self.t)
+            self.external_work += float((z1[:n] - z0[:n]) @ (0.5 * (fe0 + fe1)))
+        self.z = z1
+        self.t = self.t + h
+
+    @staticmethod
+    def _gap(ev, x):
+        return float(ev.row @ x) + ev.off
+
+    def _fired(self, ev, g0, g1) -> bool:
+        return (g0 > 0 >= g1) if ev.falling else (g0 <= 0 < g1)
+
+    def _first_event(self, ph, z0, z1, h):
+        """Earliest event in (0, h]: (event, h*, z*, f_ext*) or None."""
+        n = ph.n
+        best = None
+        for ev in ph.events:
+            g0 = self._gap(ev, z0[:n])
+            g1 = self._gap(ev, z1[:n])
+            bracket = None
+            if self._fired(ev, g0, g1):
+                bracket = (0.0, h)
+            else:
+                # a dip inside the step: cubic Hermite interpolant of the gap from values and rates
+                d0 = float(ev.row @ z0[n : 2 * n]) * h
+                d1 = float(ev.row @ z1[n : 2 * n]) * h
+                s = _hermite_dip(g0, g1, d0, d1, ev.falling)
+                if s is not None:
+                    zs, _ = self._trial(self.contact, z0, self.t, s * h, cache=False)
+                    if self._fired(ev, g0, self._gap(ev, zs[:n])):
+                        bracket = (0.0, s * h)
+            if bracket is None:
+                continue
+            h_star = self._locate(ev, z0, bracket)
+            if best is None or h_star < best[1]:
+                best = (ev, h_star)
+        if best is None:
+            return None
+        ev, h_star = best
+        z_star, fe = self._trial(self.contact, z0, self.t, h_star, cache=False)
+        return ev, h_star, z_star, fe
+
+    def _locate(self, ev, z0, bracket):
+        """Sub-step size where the gap crosses zero, on the side where the event has happened."""
+        n = self.system.phases[self.contact].n
+        t0 = self.t
+
+        def gap(hh):
+            if hh <= 0.0:
+                return self._gap(ev, z0[:n])
+            zz, _ = self._trial(self.contact, z0, t0, hh, cache=False)
+            return self._gap(ev, zz[:n])
+
+        lo, hi = bracket
+        g_hi = gap(hi)
+        xtol = 1e-15 * max(hi, 1e-300)
+        root = brentq(gap, lo, hi, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
+        # make sure the event has really happened at the chosen point: nudge towards hi in steps that
+        # start at the root tolerance and double (60 doublings of xtol span the whole bracket)
+        g0 = gap(0.0)
+        step = max(abs(root) * 4 * np.finfo(float).eps, xtol)
+        r = root
+        for _ in range(60):
+            if self._fired(ev, g0, gap(r)):
+                return r
+            r = min(hi, r + step)
+            step *= 2
+        assert self._fired(ev, g0, g_hi)
+        return hi
+
+    def _switch(self, ph, ev):
+        sysm = self.system
+        x, v = self._state_xv()
+        w, wd = sysm.physical(ph.status, x, v)
+        e_before = sysm.mechanical_energy(w, wd, ph.status)
+        x2, v2 = sysm.transfer(ph.status, ev.target, x, v)
+        self._set_xv(ev.target, x2, v2)
+        w2, wd2 = sysm.physical(ev.target, x2, v2)
+        e_after = sysm.mechanical_energy(w2, wd2, ev.target)
+        self._record_event(ev.kind, ev.stop, float(sysm.model.hinge_angle(wd)), e_before, e_after)
+
+    # ------------------------------------------------------------------ state
+    def _state_dict(self):
+        d = super()._state_dict()
+        d["z"] = self.z.copy()
+        d["zeno"] = self._zeno
+        d["dt"] = self.dt
+        return d
+
+    def _load_state_dict(self, d):
+        super()._load_state_dict(d)
+        self.z = np.asarray(d["z"], float).copy()
+        self._zeno = int(d["zeno"])
+        self.dt = float(d["dt"])
+
+    def describe(self) -> str:
+        return f"Newmark/{self.system.method} dt = {self.dt:.3g} s, " + super().describe() + f" {STATUS_NAMES}"
+
+
+def _hermite_dip(g0, g1, d0, d1, falling):
+    """Parameter s in (0, 1) of the interpolant's extremum towards the event side, if any.
+
+    The cubic Hermite p(s) with p(0) = g0, p(1) = g1, p'(0) = d0, p'(1) = d1 (d = rate * h).
+    For a falling event (g > 0 to g <= 0) look for an interior minimum; for rising, a maximum.
+    """
+    # p'(s) = a s^2 + b s + c
+    a = 6 * g0 + 3 * d0 - 6 * g1 + 3 * d1
+    b = -6 * g0 - 4 * d0 + 6 * g1 - 2 * d1
+    c = d0
+    roots = []
+    if abs(a) > 1e-300:
+        disc = b * b - 4 * a * c
+        if disc >= 0:
+            sq = np.sqrt(disc)
+            roots = [(-b - sq) / (2 * a), (-b + sq) / (2 * a)]
+    elif abs(b) > 1e-300:
+        roots = [-c / b]
+    for s in sorted(roots):
+        if 0.0 < s < 1.0:
+            curv = 2 * a * s + b
+            if (falling and curv > 0) or (not falling and curv < 0):
+                p = (
+                    (2 * s**3 - 3 * s**2 + 1) * g0
+                    + (s**3 - 2 * s**2 + s) * d0
+                    + (-2 * s**3 + 3 * s**2) * g1
+                    + (s**3 - s**2) * d1
+                )
+                if (falling and p <= 0) or (not falling and p > 0):
+                    return float(s)
+    return None
