@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from droopstop import BladeModel
 from droopstop.presets import h46_blade, model_blade
 

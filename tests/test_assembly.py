@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from droopstop import Blade, BladeModel, PointMass, mac, modes, nondimensional_frequency
-from droopstop.presets import model_blade
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.integrate import quad
+
+from droopstop import Blade, BladeModel, PointMass, mac, modes, nondimensional_frequency
+from droopstop.presets import model_blade
 
 
 def rigid_translation(model):

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import fitted_rate
+from scipy.linalg import eigh
+from scipy.optimize import brentq
+
 from droopstop import Blade, BladeModel, modes
 from droopstop.elements import ElementBasis, Quadrature, hermite, load_form, mass_form, stiffness_form
 from droopstop.mesh import Constraints, Mesh
 from droopstop.model import assemble_matrix, assemble_vector
-from scipy.linalg import eigh
-from scipy.optimize import brentq
+
+from conftest import fitted_rate
 
 L, EI, RHOA = 1.3, 2.7, 0.9  # arbitrary uniform beam [m, N m^2, kg/m]
 

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.integrate import solve_bvp
+
 from droopstop import Blade, BladeModel
 from droopstop.nonlinear import nonlinear_energy, nonlinear_force, nonlinear_tangent
 from droopstop.presets import model_blade
 from droopstop.statics import ConvergenceError, linear_static, nonlinear_static
-from hypothesis import given, settings
-from hypothesis import strategies as st
-from scipy.integrate import solve_bvp
 
 
 @pytest.fixture(scope="module")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from droopstop import BladeModel
 from droopstop.calibration import calibration, format_calibration
 from droopstop.presets import get_preset

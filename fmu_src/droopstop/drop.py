@@ -17,7 +17,6 @@ contact events, counters and metadata; it writes CSV.  A solver failure ends the
 
 from __future__ import annotations
 
-import csv
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,7 +54,7 @@ class DropResult:
 
     Attributes
     ----------
-    t, hinge_angle [rad], tip_deflection [m], tip_velocity [m/s], strain (n_t, n_g) [-],
+    t, hinge_angle [rad], hinge_rate [rad/s], tip_deflection [m], tip_velocity [m/s], strain (n_t, n_g) [-],
     contact (bool), stop_moment [N m], kinetic, elastic, stop_energy, gravity, dissipated,
     impact_loss, external_work, mechanical [J]; events (list of ContactEvent); meta (dict);
     status ('finished' or 'failed') and message.
@@ -63,6 +62,7 @@ class DropResult:
 
     t: np.ndarray
     hinge_angle: np.ndarray
+    hinge_rate: np.ndarray
     tip_deflection: np.ndarray
     tip_velocity: np.ndarray
     strain: np.ndarray
@@ -83,6 +83,7 @@ class DropResult:
 
     SERIES = (
         "hinge_angle",
+        "hinge_rate",
         "tip_deflection",
         "tip_velocity",
         "contact",
@@ -110,36 +111,52 @@ class DropResult:
     def length(self) -> float:
         return float(self.meta["length"])
 
-    def columns(self) -> dict:
-        cols = {"time_s": self.t}
-        units = {
-            "hinge_angle": "rad",
-            "tip_deflection": "m",
-            "tip_velocity": "m_per_s",
-            "contact": "1",
-            "stop_moment": "N_m",
-        }
-        for name in self.SERIES:
-            cols[f"{name}_{units.get(name, 'J')}"] = getattr(self, name)
-        for k, x in enumerate(self.meta.get("gauges_x_over_L", [])):
-            cols[f"strain_{x:.2f}L"] = self.strain[:, k]
-        return cols
+    #: CSV / FMU names of the series, with units (the FMU uses the same names for its outputs)
+    NAMES = {
+        "hinge_angle": ("hinge.angle", "rad"),
+        "hinge_rate": ("hinge.rate", "rad/s"),
+        "tip_deflection": ("tip.deflection", "m"),
+        "tip_velocity": ("tip.velocity", "m/s"),
+        "contact": ("droopStop.contact", "1"),
+        "stop_moment": ("droopStop.moment", "N.m"),
+        "kinetic": ("energy.kinetic", "J"),
+        "elastic": ("energy.elastic", "J"),
+        "stop_energy": ("energy.stop", "J"),
+        "gravity": ("energy.gravity", "J"),
+        "dissipated": ("energy.dissipated", "J"),
+        "impact_loss": ("energy.impactLoss", "J"),
+        "external_work": ("energy.externalWork", "J"),
+        "mechanical": ("energy.mechanical", "J"),
+    }
+
+    def to_structured(self) -> np.ndarray:
+        """The history as a structured array with a 'time' column (FMPy's result format)."""
+        names = ["time"] + [self.NAMES[k][0] for k in self.SERIES]
+        names += [f"gauge[{k + 1}].strain" for k in range(self.strain.shape[1])]
+        arr = np.zeros(len(self.t), dtype=[(n, float) for n in names])
+        arr["time"] = self.t
+        for k in self.SERIES:
+            arr[self.NAMES[k][0]] = getattr(self, k)
+        for k in range(self.strain.shape[1]):
+            arr[f"gauge[{k + 1}].strain"] = self.strain[:, k]
+        return arr
 
     def to_csv(self, path) -> Path:
-        """Write the time history (one row per output time, SI units in the header) to ``path``."""
+        """Write the history with :func:`fmpy.util.write_csv` (SI units, see :attr:`NAMES`)."""
+        from fmpy.util import write_csv
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        cols = self.columns()
-        names = list(cols)
-        with path.open("w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(names)
-            for i in range(len(self.t)):
-                w.writerow([repr(float(cols[n][i])) for n in names])
+        write_csv(str(path), self.to_structured())
         return path
 
-    def peaks(self) -> dict:
-        """Peak quantities the thesis reports (normalised by L where it does)."""
+    def peaks(self, rebound_threshold_deg: float = 0.1) -> dict:
+        """Peak quantities the thesis reports (normalised by L where it does).
+
+        Rebounds are the excursions of the hinge above the droop stop after the first contact that
+        exceed ``rebound_threshold_deg`` (the micro-bounces of the stiff penalty spring are not
+        rebounds one can see in Fig. 4-8); each is reported as (time [s], peak angle above the stop [deg]).
+        """
         L = self.length
         t, beta, tip = self.t, self.hinge_angle, self.tip_deflection
         first_contact = next((e.t for e in self.events if e.kind == "contact"), np.nan)
@@ -154,17 +171,19 @@ class DropResult:
         k = int(np.argmax(np.where(pre, tip, -np.inf)))
         out["snap_up_over_L"] = float(tip[k] / L)
         out["snap_up_time_s"] = float(t[k])
-        # rebounds: maxima of the hinge angle between a release and the next contact
+        # rebounds: one per excursion of the hinge above the stop by more than the threshold
+        rel = np.degrees(beta - self.meta.get("droop_stop_angle_rad", 0.0))
+        after = t > (first_contact if np.isfinite(first_contact) else t[-1])
+        up = after & (rel > rebound_threshold_deg)
         rebounds = []
-        rel = [e for e in self.events if e.kind == "release"]
-        for e in rel:
-            nxt = next((c.t for c in self.events if c.kind == "contact" and c.t > e.t), t[-1])
-            sel = (t >= e.t) & (t <= nxt)
-            if np.any(sel):
-                i = np.flatnonzero(sel)[np.argmax(beta[sel])]
-                rebounds.append((float(t[i]), float(np.degrees(beta[i]))))
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], up.astype(int), [0]])))
+        for a, b in zip(edges[::2], edges[1::2]):
+            i = a + int(np.argmax(rel[a:b]))
+            rebounds.append((float(t[i]), float(rel[i])))
         out["rebounds_deg"] = rebounds
-        out["first_rebound_deg"] = rebounds[0][1] if rebounds else float("nan")
+        out["first_rebound_deg"] = rebounds[0][1] if rebounds else 0.0
+        out["first_rebound_time_s"] = rebounds[0][0] if rebounds else float("nan")
+        out["second_rebound_deg"] = rebounds[1][1] if len(rebounds) > 1 else 0.0
         return out
 
 
@@ -248,6 +267,7 @@ def simulate_drop(
         "blade": blade.name,
         "length": blade.length,
         "beta0_rad": beta0,
+        "droop_stop_angle_rad": blade.droop_stop_angle,
         "method": method,
         "n_modes": system.n_modes,
         "damping": system.damping.kind,
@@ -295,6 +315,7 @@ def _result(cols, events, meta, status, message) -> DropResult:
     return DropResult(
         t=col("t"),
         hinge_angle=col("hinge_angle"),
+        hinge_rate=col("hinge_rate"),
         tip_deflection=col("tip_deflection"),
         tip_velocity=col("tip_velocity"),
         strain=strain,

@@ -18,6 +18,10 @@ linear in the method's coordinates x::
                  q_c = Phi_c^T M (Phi_h q_h - o_c),   q_c' = Phi_c^T M Phi_h q_h'      (eq. 2.42)
                  q_h = Phi_h^T M (Phi_c q_c + o_c),   q_h' = Phi_h^T M Phi_c q_c'      (eq. 2.44)
 
+  With few cantilevered modes (4 for the model blade) the projected contact state can start with a small
+  tensile stop moment that decays within a millisecond: the stop's own response is among the truncated
+  modes (contact forces converge last in modes, as in the thesis's Ref. 17).
+
 * swap_on_incorrect: as swap_on but the amplitudes are copied unchanged at a switch (Fig. 2-4 top).
   THIS IS THE WRONG METHOD, kept only to reproduce the thesis's section 4.2 artefacts.
 

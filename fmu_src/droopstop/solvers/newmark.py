@@ -446,12 +446,19 @@ class NewmarkSolver(ImpactSolver):
             return self._gap(ev, zz[:n])
 
         lo, hi = bracket
+        g0 = gap(0.0)
+        # the Newmark sub-step map need not be monotone in its step when stiff modes are unresolved:
+        # shrink the bracket to the first of 8 sub-intervals where the event has happened
+        for k in range(1, 8):
+            hk = lo + (hi - lo) * k / 8
+            if self._fired(ev, g0, gap(hk)):
+                hi = hk
+                break
         g_hi = gap(hi)
         xtol = 1e-15 * max(hi, 1e-300)
         root = brentq(gap, lo, hi, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
         # make sure the event has really happened at the chosen point: nudge towards hi in steps that
         # start at the root tolerance and double (60 doublings of xtol span the whole bracket)
-        g0 = gap(0.0)
         step = max(abs(root) * 4 * np.finfo(float).eps, xtol)
         r = root
         for _ in range(60):
