@@ -1,15 +1,26 @@
 """`make demo`: the main job on defaults.
 
-Prints the calibrated preset tables against the thesis (Tables 3-2 and 3-3).
+1. The calibrated preset tables against the thesis (Tables 3-2 and 3-3).
+2. The five drop tests of the thesis (2.6, 4.0, 5.2, 7.6, 9.7 deg) with modal swapping on (4 modes,
+   measured damping): a peaks table with the published values, and PNG plots in ``results/``.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
+from pathlib import Path
+
+import numpy as np
 
 from droopstop import BladeModel
 from droopstop.calibration import calibration, format_calibration
+from droopstop.drop import simulate_drop
 from droopstop.presets import get_preset
+from droopstop.reference import thesis_tables
+from droopstop.units import DEG
+
+DROP_ANGLES = (2.6, 4.0, 5.2, 7.6, 9.7)
 
 
 def frequency_tables(n_elements: int = 24) -> bool:
@@ -22,9 +33,44 @@ def frequency_tables(n_elements: int = 24) -> bool:
     return ok
 
 
-def main() -> int:
+def drop_tests(out_dir: Path, method: str = "swap_on", n_modes: int = 4) -> bool:
+    from .plots import plot_drop
+
+    pub = thesis_tables()["drop_tests_published_analytic_peaks"]
+    model = BladeModel(get_preset("model_blade"), 24)
+    print(f"\n== drop tests, {method} with {n_modes} modes, measured modal damping, 1 s, model_blade")
+    head = f"{'beta0':>6} {'max tip/L':>10} {'(thesis)':>9} {'strain 0.2L':>11} {'0.3L':>6} {'0.4L':>6} "
+    head += f"{'(thesis)':>16} {'1st reb':>8} {'(thesis)':>8} {'snap-up':>8} {'contacts':>8} {'wall ms':>8}"
+    print(head)
+    ok = True
+    for angle in DROP_ANGLES:
+        r = simulate_drop(model.blade, angle * DEG, method, n_modes, "modal", t_end=1.0, model=model)
+        ok &= r.ok
+        p = r.peaks()
+        ref = pub.get(f"{angle:.1f}_deg", {})
+        ts = ref.get("max_strain_microstrain")
+        print(
+            f"{angle:6.1f} {p['max_down_tip_over_L']:10.4f} {ref.get('max_tip_deflection_w_over_L', ''):>9} "
+            f"{p['max_strain'][0] * 1e6:11.0f} {p['max_strain'][1] * 1e6:6.0f} {p['max_strain'][2] * 1e6:6.0f} "
+            f"{str(ts) if ts else '':>16} {p['first_rebound_deg']:8.2f} {ref.get('first_rebound_deg', ''):>8} "
+            f"{p['snap_up_over_L']:8.4f} {p['n_contacts']:8d} {r.meta['wall_time_s'] * 1e3:8.1f}"
+            + ("" if r.ok else f"  FAILED: {r.message}")
+        )
+        r.to_csv(out_dir / f"drop_{angle:.1f}deg_{method}.csv")
+        plot_drop(r, out_dir / f"drop_{angle:.1f}deg_{method}.png")
+    print(f"range of max tip deflection: thesis about 0.08 L .. 0.18 L ({pub['range_note']})")
+    print(f"plots and CSV histories in {out_dir}/")
+    return ok
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("results"), help="output folder for plots and CSV")
+    args = ap.parse_args(argv)
     ok = frequency_tables()
     print("\ncalibration:", "all targets met" if ok else "SOME TARGETS MISSED")
+    ok &= drop_tests(args.out)
+    np.set_printoptions(precision=4)
     return 0 if ok else 1
 
 

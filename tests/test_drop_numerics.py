@@ -125,3 +125,16 @@ def test_incorrect_swap_shows_the_thesis_artefacts(model_blade_model, angle):
     assert np.degrees(good.hinge_angle[good.t > 0.01]).max() < angle
     assert np.degrees(good.hinge_angle).min() > -0.01
     assert np.abs(np.diff(good.tip_deflection)).max() < 0.005 * L
+
+
+@pytest.mark.parametrize("angle", [2.6, 4.0, 5.2, 7.6, 9.7])
+def test_long_drops_never_pass_through_the_stop_or_gain_energy(model_blade_model, angle):
+    """Regression: a truncated release projection once left the blade inside the stop, where the
+    falling-gap event never fired and the blade fell through it (tip -0.77 L after 1 s)."""
+    for method in ("swap_on", "exact"):
+        r = simulate_drop(model_blade_model.blade, angle * DEG, method, 4, "modal", t_end=2.0, model=model_blade_model)
+        assert r.ok
+        assert np.degrees(r.hinge_angle).min() > -0.01
+        assert r.tip_deflection.min() > -0.2 * model_blade_model.blade.length
+        scale = r.meta["initial_energy"] - r.meta["rest_energy"]
+        assert min(e.energy_jump for e in r.events) > -1e-12 * scale

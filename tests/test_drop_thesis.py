@@ -96,6 +96,8 @@ def test_exact_and_swap_on_are_the_same_model(runs):
 
 def test_second_rebound_at_5_2_deg_is_the_larger_one(runs):
     """Thesis 4.4.3: the first rebound decreases (1.2 deg) and the second increases (2.5 deg)."""
-    p = runs[("5.2", "swap_on", 4)]
-    reb = [r[1] for r in p["rebounds_deg"]]
-    assert len(reb) >= 2 and max(reb[1:]) > 2 * reb[0]
+    for method, n, _ in CONVERGED:
+        p = runs[("5.2", method, n)]
+        big = [a for t, a in p["rebounds_deg"] if 0.3 < t < 0.45]
+        assert big and max(big) > 2 * p["first_rebound_deg"], (method, p["rebounds_deg"])
+        assert max(big) == pytest.approx(PUB["5.2_deg"]["second_rebound_deg"], abs=0.5)

@@ -18,6 +18,9 @@ linear in the method's coordinates x::
                  q_c = Phi_c^T M (Phi_h q_h - o_c),   q_c' = Phi_c^T M Phi_h q_h'      (eq. 2.42)
                  q_h = Phi_h^T M (Phi_c q_c + o_c),   q_h' = Phi_h^T M Phi_c q_c'      (eq. 2.44)
 
+  After a release the truncated projection can leave the hinged state a hair inside the stop; the
+  contact event of a free phase therefore also fires when the blade, inside the stop, stops moving
+  out of it (gap <= 0 and gap rate falling through 0), so it can never pass through the stop.
   With few cantilevered modes (4 for the model blade) the projected contact state can start with a small
   tensile stop moment that decays within a millisecond: the stop's own response is among the truncated
   modes (contact forces converge last in modes, as in the thesis's Ref. 17).
@@ -290,7 +293,30 @@ class ImpactSystem:
         MT = self.model.M @ a.T
         P = b.T.T @ MT  # Phi_dst^T M Phi_src
         x2 = P @ x + b.T.T @ (self.model.M @ (a.o - b.o))
-        return x2, P @ v
+        v2 = P @ v
+        return x2, v2
+
+    def switch(self, src: int, dst: int, x: np.ndarray, v: np.ndarray):
+        """Switch status: (x2, v2, hinge_rate, E_before, E_after) with :meth:`transfer`.
+
+        The projection of swap_on is an impact map; it cannot create energy in the full modal basis,
+        but truncation can raise the potential energy by up to the static energy of the load in the
+        omitted modes (measured ~1e-4 of the drop energy).  When that happens the excess is taken
+        out of the kinetic energy (velocity scaled down, direction kept), so a switch never creates
+        energy.  The incorrect method is left as it is.
+        """
+        w, wd = self.physical(src, x, v)
+        e_before = self.mechanical_energy(w, wd, src)
+        x2, v2 = self.transfer(src, dst, x, v)
+        w2, wd2 = self.physical(dst, x2, v2)
+        k2, el2, st2, gr2 = self.energy_terms(w2, wd2, dst)
+        e_after = k2 + el2 + st2 + gr2
+        if self.method in ("swap_on", "exact") and e_after > e_before and k2 > 0:
+            scale = np.sqrt(max(0.0, (k2 - (e_after - e_before)) / k2))
+            v2 = v2 * scale
+            w2, wd2 = self.physical(dst, x2, v2)
+            e_after = self.mechanical_energy(w2, wd2, dst)
+        return x2, v2, float(self.model.hinge_angle(wd)), e_before, e_after
 
     # ------------------------------------------------------------------ outputs
     def physical(self, status: int, x: np.ndarray, v: np.ndarray):

@@ -270,6 +270,27 @@ class ExactModalSolver(ImpactSolver):
         if ev.falling:
             fired = (ga > 0) & (gb <= 0)
             safe_side = ga > 0
+            # inside the stop (after a truncated release projection): contact when the blade stops
+            # moving out of it, i.e. the rate falls through zero with the gap still <= 0
+            inside = (ga <= 0) & (gb <= 0) & (dv[:-1] > 0) & (dv[1:] <= 0)
+            if s[0] == 0.0 and ga[0] <= 0 and dv[0] <= 0:
+                return 0.0
+            first_inside = np.flatnonzero(inside)
+            first_fired = np.flatnonzero(fired)
+            if len(first_inside) and (not len(first_fired) or first_inside[0] < first_fired[0]):
+                i = int(first_inside[0])
+                a, b = s[i], s[i + 1]
+                r = brentq(
+                    lambda x: float(self._eval(np.atleast_1d(x))[1][0] @ ev.row), a, b, xtol=1e-15 * max(b, 1e-300)
+                )
+                # make sure the rate is not positive at the chosen time
+                step = max(abs(r) * 4 * np.finfo(float).eps, 1e-15 * max(b, 1e-300))
+                for _ in range(80):
+                    if float(self._eval(np.atleast_1d(r))[1][0] @ ev.row) <= 0:
+                        return r
+                    r = min(b, r + step)
+                    step *= 2
+                return b
         else:
             fired = (ga <= 0) & (gb > 0)
             safe_side = ga <= 0
@@ -362,15 +383,9 @@ class ExactModalSolver(ImpactSolver):
         status = self.contact
         self.t = self.tau + s
         q, qd = self._eval([s])
-        x, v = q[0], qd[0]
-        sysm = self.system
-        w, wd = sysm.physical(status, x, v)
-        e_before = sysm.mechanical_energy(w, wd, status)
-        x2, v2 = sysm.transfer(status, ev.target, x, v)
+        x2, v2, rate, e_before, e_after = self.system.switch(status, ev.target, q[0], qd[0])
         self._start_phase(ev.target, self.t, x2, v2)
-        w2, wd2 = sysm.physical(ev.target, x2, v2)
-        e_after = sysm.mechanical_energy(w2, wd2, ev.target)
-        self._record_event(ev.kind, ev.stop, float(sysm.model.hinge_angle(wd)), e_before, e_after)
+        self._record_event(ev.kind, ev.stop, rate, e_before, e_after)
 
     def _end_segment(self):
         """Close the load segment at seg_end and restart the phase there (same status)."""

@@ -197,7 +197,8 @@ class NewmarkSolver(ImpactSolver):
             Gp[1:] = G[:-1]
             Dp[1:] = D[:-1]
             if ev.falling:
-                flag = (Gp > 0) & (G <= 0)
+                # crossing into the stop, or inside it (after a truncated release) and moving in
+                flag = ((Gp > 0) & (G <= 0)) | ((Gp <= 0) & (G <= 0) & (D <= 0)) | ((Gp <= 0) & (Dp <= 0))
                 dip = (Gp > 0) & (G > 0) & (Dp < 0) & (D > 0)
             else:
                 flag = (Gp <= 0) & (G > 0)
@@ -412,6 +413,20 @@ class NewmarkSolver(ImpactSolver):
             g0 = self._gap(ev, z0[:n])
             g1 = self._gap(ev, z1[:n])
             bracket = None
+            if ev.falling and g0 <= 0:
+                # inside the stop (a truncated release projection): contact as soon as the blade
+                # stops moving out of it
+                r0 = float(ev.row @ z0[n : 2 * n])
+                r1 = float(ev.row @ z1[n : 2 * n])
+                if r0 <= 0:
+                    h_star = 0.0
+                elif g1 <= 0 and r1 <= 0:
+                    h_star = self._locate(ev, z0, (0.0, h), which="rate")
+                else:
+                    continue
+                if best is None or h_star < best[1]:
+                    best = (ev, h_star)
+                continue
             if self._fired(ev, g0, g1):
                 bracket = (0.0, h)
             else:
@@ -431,19 +446,25 @@ class NewmarkSolver(ImpactSolver):
         if best is None:
             return None
         ev, h_star = best
+        if h_star == 0.0:
+            return ev, 0.0, z0, None
         z_star, fe = self._trial(self.contact, z0, self.t, h_star, cache=False)
         return ev, h_star, z_star, fe
 
-    def _locate(self, ev, z0, bracket):
-        """Sub-step size where the gap crosses zero, on the side where the event has happened."""
+    def _locate(self, ev, z0, bracket, which: str = "gap"):
+        """Sub-step size where the gap (or, ``which='rate'``, the gap rate falling) crosses zero, on
+        the side where the event has happened."""
         n = self.system.phases[self.contact].n
         t0 = self.t
+        sl = slice(0, n) if which == "gap" else slice(n, 2 * n)
+        off = ev.off if which == "gap" else 0.0
+        fired = self._fired if which == "gap" else (lambda _ev, a, b: a > 0 >= b)
 
         def gap(hh):
             if hh <= 0.0:
-                return self._gap(ev, z0[:n])
+                return float(ev.row @ z0[sl]) + off
             zz, _ = self._trial(self.contact, z0, t0, hh, cache=False)
-            return self._gap(ev, zz[:n])
+            return float(ev.row @ zz[sl]) + off
 
         lo, hi = bracket
         g0 = gap(0.0)
@@ -451,7 +472,7 @@ class NewmarkSolver(ImpactSolver):
         # shrink the bracket to the first of 8 sub-intervals where the event has happened
         for k in range(1, 8):
             hk = lo + (hi - lo) * k / 8
-            if self._fired(ev, g0, gap(hk)):
+            if fired(ev, g0, gap(hk)):
                 hi = hk
                 break
         g_hi = gap(hi)
@@ -462,23 +483,18 @@ class NewmarkSolver(ImpactSolver):
         step = max(abs(root) * 4 * np.finfo(float).eps, xtol)
         r = root
         for _ in range(60):
-            if self._fired(ev, g0, gap(r)):
+            if fired(ev, g0, gap(r)):
                 return r
             r = min(hi, r + step)
             step *= 2
-        assert self._fired(ev, g0, g_hi)
+        assert fired(ev, g0, g_hi)
         return hi
 
     def _switch(self, ph, ev):
-        sysm = self.system
         x, v = self._state_xv()
-        w, wd = sysm.physical(ph.status, x, v)
-        e_before = sysm.mechanical_energy(w, wd, ph.status)
-        x2, v2 = sysm.transfer(ph.status, ev.target, x, v)
+        x2, v2, rate, e_before, e_after = self.system.switch(ph.status, ev.target, x, v)
         self._set_xv(ev.target, x2, v2)
-        w2, wd2 = sysm.physical(ev.target, x2, v2)
-        e_after = sysm.mechanical_energy(w2, wd2, ev.target)
-        self._record_event(ev.kind, ev.stop, float(sysm.model.hinge_angle(wd)), e_before, e_after)
+        self._record_event(ev.kind, ev.stop, rate, e_before, e_after)
 
     # ------------------------------------------------------------------ state
     def _state_dict(self):
