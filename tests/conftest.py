@@ -22,3 +22,42 @@ def model_blade_model() -> BladeModel:
 @pytest.fixture(scope="session")
 def h46_model() -> BladeModel:
     return BladeModel(h46_blade(), 24)
+
+
+# ---------------------------------------------------------------------------- built FMU (tier 4)
+import json  # noqa: E402
+import os  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+
+
+@pytest.fixture(scope="session")
+def fmu_path(tmp_path_factory) -> Path:
+    """The FMU, built once per pytest run with build_fmu.py into a temporary folder."""
+    out = tmp_path_factory.mktemp("fmu") / "DroopStopBlade.fmu"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "build_fmu.py"), "-o", str(out)], capture_output=True, text=True, cwd=ROOT
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out
+
+
+def run_job(job: str, timeout: float = 600, **args) -> dict:
+    """Run a job of tests/fmu_jobs.py in a fresh Python process; its exit status must be 0."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), str(TESTS), env.get("PYTHONPATH", "")])
+    proc = subprocess.run(
+        [sys.executable, str(TESTS / "fmu_jobs.py"), job, json.dumps(args, default=str)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env,
+    )
+    assert proc.returncode == 0, (
+        f"job {job} exited with {proc.returncode}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    )
+    return json.loads(proc.stdout.strip().splitlines()[-1])

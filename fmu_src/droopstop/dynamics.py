@@ -374,7 +374,13 @@ class ImpactSystem:
         rb, ob = ops["beta"]
         rt, ot = ops["tip"]
         Sr, So = ops["strain"]
-        beta = X @ rb + ob
+
+        # einsum's own loops, not BLAS: each row is summed the same way whatever the number of rows,
+        # so a single state (the FMU) and a batch (the library) give bit-identical outputs
+        def lin(A, r):
+            return np.einsum("ki,i->k", A, r, optimize=False)
+
+        beta = lin(X, rb) + ob
         stop = ops["stop"]
         KB = self.model.K_beta
         if stop is None:
@@ -383,17 +389,18 @@ class ImpactSystem:
         else:
             moment = -KB * (beta - stop)
             st = 0.5 * KB * (beta - stop) ** 2
+        quad = "ki,ij,kj->k"
         return {
             "hinge_angle": beta,
-            "hinge_rate": V @ rb,
-            "tip_deflection": X @ rt + ot,
-            "tip_velocity": V @ rt,
-            "strain": X @ Sr.T + So,
+            "hinge_rate": lin(V, rb),
+            "tip_deflection": lin(X, rt) + ot,
+            "tip_velocity": lin(V, rt),
+            "strain": np.einsum("ki,gi->kg", X, Sr, optimize=False) + So,
             "stop_moment": moment,
-            "kinetic": 0.5 * np.einsum("ki,ij,kj->k", V, ops["MT"], V),
-            "elastic": 0.5 * np.einsum("ki,ij,kj->k", X, ops["KT"], X) + X @ ops["Ko"] + 0.5 * ops["oKo"],
+            "kinetic": 0.5 * np.einsum(quad, V, ops["MT"], V, optimize=False),
+            "elastic": 0.5 * np.einsum(quad, X, ops["KT"], X, optimize=False) + lin(X, ops["Ko"]) + 0.5 * ops["oKo"],
             "stop_energy": st,
-            "gravity": -(X @ ops["FT"] + ops["Fo"]),
+            "gravity": -(lin(X, ops["FT"]) + ops["Fo"]),
         }
 
     def outputs(self, status: int, x: np.ndarray, v: np.ndarray) -> dict:

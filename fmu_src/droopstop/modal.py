@@ -64,16 +64,23 @@ def modes(model: BladeModel, condition: str, n_modes: int | None = None) -> Moda
     n = model.n_dof if n_modes is None else n_modes
     if int(n) != n or not 1 <= n <= model.n_dof:
         raise ValueError(f"n_modes must be an integer in [1, {model.n_dof}], got {n_modes!r}")
-    # Full decomposition on purpose: the subset driver (?sygvx) loses ~1e-3 relative accuracy on the
-    # low modes next to the ~1e15 stop-spring eigenvalue; the divide-and-conquer driver does not.
-    lam, phi = eigh(K, model.M, driver="gvd")
-    lam, phi = np.maximum(lam[: int(n)], 0.0), phi[:, : int(n)]
-    # deterministic sign: tip displacement positive (fall back on largest entry)
-    ref = phi.T @ model.tip_row
-    big = phi[np.argmax(np.abs(phi), axis=0), np.arange(phi.shape[1])]
-    sign = np.where(np.abs(ref) > 1e-12 * np.abs(phi).max(axis=0), np.sign(ref), np.sign(big))
-    phi = phi * sign
-    return ModalBasis(np.sqrt(lam), phi, condition)
+    cache = model.__dict__.setdefault("_modes_cache", {})
+    full = cache.get(condition)
+    if full is None:
+        # Full decomposition on purpose: the subset driver (?sygvx) loses ~1e-3 relative accuracy on
+        # the low modes next to the ~1e15 stop-spring eigenvalue; the divide-and-conquer driver does not.
+        lam, phi = eigh(K, model.M, driver="gvd")
+        lam = np.maximum(lam, 0.0)
+        # deterministic sign: tip displacement positive (fall back on largest entry)
+        ref = phi.T @ model.tip_row
+        big = phi[np.argmax(np.abs(phi), axis=0), np.arange(phi.shape[1])]
+        sign = np.where(np.abs(ref) > 1e-12 * np.abs(phi).max(axis=0), np.sign(ref), np.sign(big))
+        phi = phi * sign
+        full = ModalBasis(np.sqrt(lam), phi, condition)
+        full.omega.flags.writeable = False
+        full.phi.flags.writeable = False
+        cache[condition] = full  # the model is immutable: its modes are computed once
+    return full if int(n) == model.n_dof else full.truncate(int(n))
 
 
 def mac(phi_a: np.ndarray, phi_b: np.ndarray) -> np.ndarray:

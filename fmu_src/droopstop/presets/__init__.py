@@ -50,10 +50,14 @@ THESIS = {
 }
 
 
+# Read once at import: an FMU host may delete the folder the package was imported from (FMPy
+# removes its extraction folder after a run) while the module stays imported.
+_PARAMS_TEXT = resources.files(__package__).joinpath("params.json").read_text()
+
+
 def load_params() -> dict:
     """Fitted preset parameters from ``params.json`` (dimensionless, see FIT.md)."""
-    text = resources.files(__package__).joinpath("params.json").read_text()
-    return json.loads(text)
+    return json.loads(_PARAMS_TEXT)
 
 
 def model_blade(params: dict | None = None, **overrides) -> Blade:

@@ -304,15 +304,29 @@ class ImpactSolver:
         "contact",
     )
 
-    def _state_dict(self) -> dict:
+    def _state_dict(self, with_events: bool = True) -> dict:
         d = {k: getattr(self, k) for k in self._BASE_FIELDS}
-        d["events"] = [(e.t, e.kind, e.stop, e.hinge_rate, e.energy_jump) for e in self.events]
+        if with_events:
+            d["events"] = [(e.t, e.kind, e.stop, e.hinge_rate, e.energy_jump) for e in self.events]
+        else:
+            d["n_events"] = len(self.events)
         return d
 
     def _load_state_dict(self, d: dict) -> None:
         for k in self._BASE_FIELDS:
             setattr(self, k, d[k])
-        self.events = [ContactEvent(*e) for e in d["events"]]
+        if "events" in d:
+            self.events = [ContactEvent(*e) for e in d["events"]]
+        else:
+            del self.events[d["n_events"] :]  # events are only ever appended
+
+    def checkpoint(self) -> dict:
+        """A cheap restore point (the event list is restored by truncation): see :meth:`rollback`."""
+        return copy.deepcopy(self._state_dict(with_events=False))
+
+    def rollback(self, cp: dict) -> None:
+        """Return to a :meth:`checkpoint` taken earlier in this run."""
+        self._load_state_dict(copy.deepcopy(cp))
 
     def describe(self) -> str:
         return f"{self.name} at t = {self.t:.6g} s, {STATUS_NAMES[self.contact]}, {self.counters}"

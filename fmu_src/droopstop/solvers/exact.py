@@ -403,8 +403,8 @@ class ExactModalSolver(ImpactSolver):
         return self.dissipated + d, self.impact_loss, self.external_work + wk
 
     # ------------------------------------------------------------------ state
-    def _state_dict(self):
-        d = super()._state_dict()
+    def _state_dict(self, with_events: bool = True):
+        d = super()._state_dict(with_events)
         d.update(tau=self.tau, x0=self.x0.copy(), v0=self.v0.copy(), searched=self.searched)
         return d
 

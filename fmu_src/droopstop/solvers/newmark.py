@@ -137,11 +137,14 @@ class NewmarkSolver(ImpactSolver):
         if self.loads.active:
             fe = self._f_ext(ph, t0 + h)
             f1 = f1 + fe
-        rhs = f1 - ph.C @ (v0 + 0.5 * h * a0) - ph.K @ (x0 + h * v0 + 0.25 * h * h * a0)
         self.n_factorizations += 1
         if ph.diagonal:
-            a1 = rhs / (1.0 + 0.5 * h * np.diag(ph.C) + 0.25 * h * h * np.diag(ph.K))
+            c, k = ph.c_diag, ph.omega * ph.omega
+            a1 = (f1 - c * (v0 + 0.5 * h * a0) - k * (x0 + h * v0 + 0.25 * h * h * a0)) / (
+                1.0 + 0.5 * h * c + 0.25 * h * h * k
+            )
         else:
+            rhs = f1 - ph.C @ (v0 + 0.5 * h * a0) - ph.K @ (x0 + h * v0 + 0.25 * h * h * a0)
             a1 = lu_solve(lu_factor(ph.M + 0.5 * h * ph.C + 0.25 * h * h * ph.K), rhs)
         v1 = v0 + 0.5 * h * (a0 + a1)
         x1 = x0 + h * v0 + 0.25 * h * h * (a0 + a1)
@@ -497,8 +500,8 @@ class NewmarkSolver(ImpactSolver):
         self._record_event(ev.kind, ev.stop, rate, e_before, e_after)
 
     # ------------------------------------------------------------------ state
-    def _state_dict(self):
-        d = super()._state_dict()
+    def _state_dict(self, with_events: bool = True):
+        d = super()._state_dict(with_events)
         d["z"] = self.z.copy()
         d["zeno"] = self._zeno
         d["dt"] = self.dt

@@ -1,0 +1,413 @@
+"""Co-simulation core of the droop-stop blade: parameters, stepping, outputs and state, without FMI.
+
+The FMU (``fmu_src/droopstopblade_fmi2_slave.py``) only maps FMI variables onto this class.  One
+communication step is::
+
+    do_step(t, h):  check t == current time and 0 < h finite, then solver.advance_to(t + h)
+
+with the solver's own internal steps (the thesis rule, or ``solver.maxStep``) and contacts located
+inside them exactly as in :func:`~droopstop.drop.simulate_drop`.  A refused or failed step leaves the
+state untouched (rolled back), so a master can retry with a smaller step.
+
+The parameter and output tables below are the single source of names, units, defaults and
+allowed ranges; the FMU registers its variables from them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import __version__
+from .drop import initial_state, make_solver
+from .dynamics import DROOP, FLAP, FREE, METHODS, ImpactSystem
+from .model import BladeModel
+from .presets import PRESETS, get_preset
+from .units import DEG
+
+__all__ = ["ParamSpec", "OutputSpec", "PARAMETERS", "OUTPUTS", "BladeCoSim", "validate_parameters"]
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: FMI name, Python type, default, unit, description, and its allowed values or range."""
+
+    name: str
+    kind: type
+    default: object
+    unit: str = ""
+    description: str = ""
+    allowed: tuple = ()
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+
+    def range_text(self) -> str:
+        if self.allowed:
+            return "one of " + ", ".join(repr(a) for a in self.allowed)
+        lo = "-inf" if self.lo is None else f"{self.lo:g}"
+        hi = "inf" if self.hi is None else f"{self.hi:g}"
+        return f"{'(' if self.lo_open or self.lo is None else '['}{lo}, {hi}{')' if self.hi_open or self.hi is None else ']'}"
+
+    def check(self, value) -> str | None:
+        """None if ``value`` is allowed, else the reason (with the value and the allowed range)."""
+        unit = f" {self.unit}" if self.unit and self.unit != "1" else ""
+        if self.kind is str:
+            if not isinstance(value, str) or value not in self.allowed:
+                return f"{self.name} = {value!r} is not allowed; allowed: {self.range_text()}"
+            return None
+        if self.kind is bool:
+            return None if isinstance(value, (bool, np.bool_)) else f"{self.name} = {value!r} must be a Boolean"
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                return f"{self.name} = {value!r} must be an integer in {self.range_text()}"
+        else:
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
+                return f"{self.name} = {value!r} must be a real number in {self.range_text()}{unit}"
+            if not math.isfinite(float(value)):
+                return f"{self.name} = {value!r} must be finite, allowed range {self.range_text()}{unit}"
+        v = float(value)
+        bad = (
+            self.lo is not None
+            and (v <= self.lo if self.lo_open else v < self.lo)
+            or self.hi is not None
+            and (v >= self.hi if self.hi_open else v > self.hi)
+        )
+        if bad:
+            return f"{self.name} = {value!r}{unit} is out of range; allowed {self.range_text()}{unit}"
+        return None
+
+
+@dataclass(frozen=True)
+class OutputSpec:
+    name: str
+    kind: type
+    unit: str
+    description: str
+    start: object
+
+
+PARAMETERS = (
+    ParamSpec("blade.preset", str, "model_blade", description="blade preset", allowed=tuple(sorted(PRESETS))),
+    ParamSpec(
+        "solver.method",
+        str,
+        "swap_on",
+        description="integration method (swap_on_incorrect is the wrong historical method, kept for comparison)",
+        allowed=METHODS,
+    ),
+    ParamSpec(
+        "solver.nModes", int, 4, "1", "modes per condition of the modal methods (ignored by physical)", lo=1, hi=400
+    ),
+    ParamSpec("blade.nElements", int, 24, "1", "number of finite elements root to tip", lo=4, hi=400),
+    ParamSpec(
+        "damping.model",
+        str,
+        "modal",
+        description="structural damping: Table 3-4 modal ratios, fitted proportional, or none",
+        allowed=("none", "modal", "proportional"),
+    ),
+    ParamSpec(
+        "init.hingeAngle",
+        float,
+        2.6 * DEG,
+        "rad",
+        "initial flap hinge angle of the drop (locked, then released at t = 0)",
+        lo=-math.pi / 2,
+        hi=math.pi / 2,
+        lo_open=True,
+        hi_open=True,
+    ),
+    ParamSpec(
+        "droopStop.angle",
+        float,
+        0.0,
+        "rad",
+        "droop-stop angle beta_DS",
+        lo=-math.pi / 2,
+        hi=math.pi / 2,
+        lo_open=True,
+        hi_open=True,
+    ),
+    ParamSpec(
+        "flapStop.angle",
+        float,
+        1.5 * DEG,
+        "rad",
+        "flap-stop angle beta_FS (used when flapStop.enabled)",
+        lo=-math.pi / 2,
+        hi=math.pi / 2,
+        lo_open=True,
+        hi_open=True,
+    ),
+    ParamSpec("flapStop.enabled", bool, False, description="enable the flap (upper) stop"),
+    ParamSpec(
+        "stop.stiffnessFactor",
+        float,
+        1.0e6,
+        "1/rad",
+        "stop spring stiffness / static weight moment about the hinge (eq. 2.16)",
+        lo=0.0,
+        hi=1e12,
+        lo_open=True,
+    ),
+    ParamSpec("gauge[1].xOverL", float, 0.20, "1", "station of strain gauge 1, x/L from the root", lo=0.0, hi=1.0),
+    ParamSpec("gauge[2].xOverL", float, 0.30, "1", "station of strain gauge 2, x/L from the root", lo=0.0, hi=1.0),
+    ParamSpec("gauge[3].xOverL", float, 0.40, "1", "station of strain gauge 3, x/L from the root", lo=0.0, hi=1.0),
+    ParamSpec(
+        "solver.maxStep",
+        float,
+        0.0,
+        "s",
+        "maximum internal step, 0 = the thesis rule dt = 1/(8 omega_max) (eq. 4.8)",
+        lo=0.0,
+        hi=1.0,
+    ),
+)
+PARAM = {p.name: p for p in PARAMETERS}
+
+OUTPUTS = (
+    OutputSpec("hinge.angle", float, "rad", "flap hinge angle beta = w'_a - w'_b (eq. 2.27)", 0.0),
+    OutputSpec("tip.deflection", float, "m", "tip flapping deflection w_tip, up positive (eq. 2.26)", 0.0),
+    OutputSpec("tip.velocity", float, "m/s", "tip flapping velocity", 0.0),
+    OutputSpec("gauge[1].strain", float, "1", "upper-surface strain at gauge 1, -(h/2) w'' (eq. 2.28)", 0.0),
+    OutputSpec("gauge[2].strain", float, "1", "upper-surface strain at gauge 2", 0.0),
+    OutputSpec("gauge[3].strain", float, "1", "upper-surface strain at gauge 3", 0.0),
+    OutputSpec("droopStop.contact", bool, "", "blade on the droop stop", False),
+    OutputSpec("droopStop.moment", float, "N.m", "moment of the droop stop on the blade, nose up positive", 0.0),
+    OutputSpec("droopStop.contacts", int, "", "number of droop-stop contacts so far", 0),
+    OutputSpec(
+        "droopStop.lastContactTime", float, "s", "time of the last droop-stop contact (-1 before the first)", -1.0
+    ),
+    OutputSpec("flapStop.contact", bool, "", "blade on the flap stop", False),
+    OutputSpec("flapStop.moment", float, "N.m", "moment of the flap stop on the blade, nose up positive", 0.0),
+    OutputSpec("energy.mechanical", float, "J", "kinetic + elastic + stop + gravitational energy", 0.0),
+    OutputSpec("energy.dissipated", float, "J", "energy dissipated by structural damping so far", 0.0),
+    OutputSpec("energy.impactLoss", float, "J", "energy removed at mode switches (impacts) so far", 0.0),
+)
+
+
+def validate_parameters(values: dict) -> tuple[dict, list]:
+    """Check every parameter; returns (clean values, warnings) or raises ValueError listing all problems."""
+    clean = {p.name: p.default for p in PARAMETERS}
+    unknown = sorted(set(values) - set(clean))
+    problems = [f"unknown parameter {u!r}; known: {sorted(clean)}" for u in unknown]
+    for name, value in values.items():
+        if name in PARAM:
+            reason = PARAM[name].check(value)
+            if reason:
+                problems.append(reason)
+            else:
+                kind = PARAM[name].kind
+                clean[name] = kind(value)
+    warnings = []
+    if not problems:
+        # cross-parameter rules
+        if not clean["init.hingeAngle"] > clean["droopStop.angle"]:
+            problems.append(
+                f"init.hingeAngle = {clean['init.hingeAngle']!r} rad must be above droopStop.angle = "
+                f"{clean['droopStop.angle']!r} rad (the blade is dropped onto the stop)"
+            )
+        if clean["flapStop.enabled"]:
+            if not clean["flapStop.angle"] > clean["droopStop.angle"]:
+                problems.append(
+                    f"flapStop.angle = {clean['flapStop.angle']!r} rad must be above droopStop.angle = "
+                    f"{clean['droopStop.angle']!r} rad"
+                )
+            elif not clean["init.hingeAngle"] < clean["flapStop.angle"]:
+                problems.append(
+                    f"init.hingeAngle = {clean['init.hingeAngle']!r} rad must be below flapStop.angle = "
+                    f"{clean['flapStop.angle']!r} rad when the flap stop is enabled"
+                )
+        preset = get_preset(clean["blade.preset"])
+        if not math.isclose(preset.droop_stop_angle, clean["droopStop.angle"], abs_tol=1e-12):
+            warnings.append(
+                f"droopStop.angle = {clean['droopStop.angle']!r} rad differs from the {clean['blade.preset']} "
+                f"preset's {preset.droop_stop_angle!r} rad; using the parameter"
+            )
+    if problems:
+        raise ValueError("; ".join(problems))
+    return clean, warnings
+
+
+@dataclass
+class BladeCoSim:
+    """The droop-stop blade as a co-simulation unit (SI units throughout).
+
+    Build with :meth:`create` from FMI-style parameter names (see :data:`PARAMETERS`).
+    """
+
+    params: dict
+    warnings: list = field(default_factory=list)
+
+    start_time: float = 0.0
+
+    @classmethod
+    def create(cls, values: dict | None = None, start_time: float = 0.0) -> BladeCoSim:
+        """Validate ``values`` (FMI names -> values) and build; the drop is released at ``start_time`` [s]."""
+        if not (isinstance(start_time, (int, float)) and math.isfinite(start_time)):
+            raise ValueError(f"start time {start_time!r} s must be finite")
+        clean, warnings = validate_parameters(dict(values or {}))
+        self = cls(clean, warnings, float(start_time))
+        self._build()
+        return self
+
+    def _build(self):
+        p = self.params
+        overrides = dict(droop_stop_angle=p["droopStop.angle"], stop_stiffness_factor=p["stop.stiffnessFactor"])
+        overrides["flap_stop_angle"] = p["flapStop.angle"] if p["flapStop.enabled"] else None
+        try:
+            self.blade = get_preset(p["blade.preset"], **overrides)
+            self.model = BladeModel(self.blade, p["blade.nElements"])
+            method = p["solver.method"]
+            n_modes = None if method == "physical" else p["solver.nModes"]
+            if n_modes is not None and n_modes > self.model.n_dof:
+                raise ValueError(
+                    f"solver.nModes = {n_modes} is out of range; allowed [1, {self.model.n_dof}] "
+                    f"(the DOFs of {p['blade.nElements']} elements)"
+                )
+            gauges = [p[f"gauge[{k}].xOverL"] * self.blade.length for k in (1, 2, 3)]
+            self.system = ImpactSystem(self.model, method, n_modes, p["damping.model"], gauges, p["flapStop.enabled"])
+            w0, v0 = initial_state(self.model, p["init.hingeAngle"])
+            dt = None
+            if p["solver.maxStep"] > 0:
+                dt = min(p["solver.maxStep"], self.system.thesis_dt()) if method != "exact" else None
+            self.solver = make_solver(self.system, w0, v0, FREE, self.start_time, dt)
+        except ValueError as exc:
+            raise ValueError(f"invalid parameters: {exc}") from None
+        self._refresh()
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def time(self) -> float:
+        return self.solver.t
+
+    def do_step(self, t: float, h: float) -> tuple[bool, str]:
+        """Advance from communication point ``t`` by ``h`` [s].  Returns (ok, reason); on failure the
+        state is unchanged."""
+        try:
+            t, h = float(t), float(h)
+        except (TypeError, ValueError):
+            return False, f"do_step(t={t!r}, h={h!r}): t and h must be real numbers"
+        if not (math.isfinite(h) and h > 0):
+            return False, f"do_step: communication step h = {h!r} s must be finite and > 0"
+        if not math.isfinite(t):
+            return False, f"do_step: communication point t = {t!r} s must be finite"
+        now = self.solver.t
+        if abs(t - now) > 1e-9 * max(1.0, abs(now)):
+            return False, f"do_step: communication point t = {t!r} s differs from the FMU time {now!r} s"
+        if self.solver.status != "running":
+            return False, f"do_step: the solver stopped earlier ({self.solver.message})"
+        cp = self.solver.checkpoint()
+        # the master's own arithmetic (t + h) defines the next communication point, so that outputs
+        # land exactly on the master's time grid (FMPy: t_k = t0 + k dt and h = t_{k+1} - t_k)
+        ok, msg = self.solver.advance_to(t + h)
+        if not ok:
+            self.solver.rollback(cp)
+            return False, f"do_step at t = {now!r} s, h = {h!r} s failed and was rolled back: {msg}"
+        self._refresh()
+        return True, ""
+
+    def _refresh(self):
+        out = self.solver.outputs()
+        droop_contacts = sum(1 for e in self.solver.events if e.kind == "contact" and e.stop == "droop")
+        last = next((e.t for e in reversed(self.solver.events) if e.kind == "contact" and e.stop == "droop"), -1.0)
+        st = self.solver.contact
+        strain = out["strain"]
+        self.outputs = {
+            "hinge.angle": out["hinge_angle"],
+            "tip.deflection": out["tip_deflection"],
+            "tip.velocity": out["tip_velocity"],
+            "gauge[1].strain": float(strain[0]),
+            "gauge[2].strain": float(strain[1]),
+            "gauge[3].strain": float(strain[2]),
+            "droopStop.contact": st == DROOP,
+            "droopStop.moment": out["stop_moment"] if st == DROOP else 0.0,
+            "droopStop.contacts": droop_contacts,
+            "droopStop.lastContactTime": float(last),
+            "flapStop.contact": st == FLAP,
+            "flapStop.moment": out["stop_moment"] if st == FLAP else 0.0,
+            "energy.mechanical": out["mechanical"],
+            "energy.dissipated": out["dissipated"],
+            "energy.impactLoss": out["impact_loss"],
+        }
+
+    # ------------------------------------------------------------------ state
+    STATE_VERSION = 1
+
+    def get_state(self) -> dict:
+        """The full internal state as plain data (numpy arrays allowed), for FMU get/serialise state."""
+        return {
+            "format": "droopstop-cosim",
+            "state_version": self.STATE_VERSION,
+            "package_version": __version__,
+            "params": dict(self.params),
+            "solver_class": type(self.solver).__name__,
+            "solver": self.solver.get_state(),
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from :meth:`get_state` of an instance with the same parameters.
+
+        Raises ValueError (and changes nothing) when the state does not fit this instance.
+        """
+        if not isinstance(state, dict) or state.get("format") != "droopstop-cosim":
+            raise ValueError("not a droopstop co-simulation state")
+        if state.get("state_version") != self.STATE_VERSION:
+            raise ValueError(f"state version {state.get('state_version')!r} is not {self.STATE_VERSION}")
+        if state.get("params") != self.params:
+            diff = {
+                k: (v, state.get("params", {}).get(k))
+                for k, v in self.params.items()
+                if state.get("params", {}).get(k) != v
+            }
+            raise ValueError(f"state was saved with other parameters (this instance, state): {diff}")
+        if state.get("solver_class") != type(self.solver).__name__:
+            raise ValueError(f"state is for solver {state.get('solver_class')!r}, not {type(self.solver).__name__}")
+        sol = state.get("solver")
+        _check_solver_state(self.solver, sol)
+        backup = self.solver.get_state()
+        try:
+            self.solver.set_state(sol)
+            self._refresh()
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            self.solver.set_state(backup)
+            self._refresh()
+            raise ValueError(f"state does not fit: {type(exc).__name__}: {exc}") from None
+
+
+def _check_solver_state(solver, sol) -> None:
+    """Structural validation of a solver state against the live solver (types, shapes, finiteness)."""
+    if not isinstance(sol, dict):
+        raise ValueError("solver state must be a mapping")
+    ref = solver.get_state()
+    missing = sorted(set(ref) - set(sol))
+    extra = sorted(set(sol) - set(ref))
+    if missing or extra:
+        raise ValueError(f"solver state keys differ: missing {missing}, unexpected {extra}")
+    for key, rv in ref.items():
+        v = sol[key]
+        if isinstance(rv, np.ndarray):
+            if not isinstance(v, np.ndarray) or v.shape != rv.shape or v.dtype != np.float64:
+                raise ValueError(f"solver state {key!r} must be a float array of shape {rv.shape}")
+            if not np.all(np.isfinite(v)):
+                raise ValueError(f"solver state {key!r} has non-finite values")
+        elif isinstance(rv, bool) or isinstance(rv, str):
+            if type(v) is not type(rv):
+                raise ValueError(f"solver state {key!r} must be {type(rv).__name__}, got {type(v).__name__}")
+        elif isinstance(rv, (int, float)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"solver state {key!r} must be a number, got {type(v).__name__}")
+        elif key == "events":
+            if not isinstance(v, (list, tuple)) or not all(
+                isinstance(e, (list, tuple)) and len(e) == 5 and isinstance(e[1], str) and isinstance(e[2], str)
+                for e in v
+            ):
+                raise ValueError("solver state 'events' must be a list of (t, kind, stop, rate, jump)")
+    if sol["contact"] not in solver.system.phases:
+        raise ValueError(f"solver state contact status {sol['contact']!r} is not one of {sorted(solver.system.phases)}")
+    if not (math.isfinite(sol["t"]) and sol["t"] >= 0):
+        raise ValueError(f"solver state time {sol['t']!r} must be finite and >= 0")

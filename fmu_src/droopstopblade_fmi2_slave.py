@@ -1,0 +1,256 @@
+"""FMI 2.0 co-simulation adapter of the droop-stop blade (pythonfmu).  FMI glue only.
+
+Every variable is registered from the tables of :mod:`droopstop.cosim`; the physics lives in
+:class:`droopstop.cosim.BladeCoSim`.  Misuse never raises into the host: it is logged with the
+offending values and refused (parameters at initialisation, steps with fmi2Discard, states with a
+logged error and the state left unchanged).
+
+Module-level code here is re-executed by pythonfmu at build time and at every instantiation, so it
+only defines things.
+"""
+
+from __future__ import annotations
+
+import uuid
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real, String
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+
+import droopstop
+from droopstop.cosim import OUTPUTS, PARAMETERS, BladeCoSim
+from droopstop.statecodec import StateError, decode_state, encode_state
+
+#: base-unit exponents of the units used (FMI 2.0 <UnitDefinitions>)
+UNITS = {
+    "rad": {"rad": 1},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "s": {"s": 1},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "J": {"kg": 1, "m": 2, "s": -2},
+    "1": {},
+    "1/rad": {"rad": -1},
+}
+REJECTED = "__rejected__"
+
+
+class UReal(Real):
+    """A pythonfmu Real that writes its unit (pythonfmu 0.7 has no unit argument)."""
+
+    def __init__(self, name, unit, **kw):
+        super().__init__(name, **kw)
+        self.unit = unit
+
+    def to_xml(self):
+        node = super().to_xml()
+        node.find("Real").set("unit", self.unit)
+        return node
+
+
+def _fmi_text(msg: str) -> str:
+    # the host logger treats the message as a printf format string
+    return str(msg).replace("%", "%%")
+
+
+class DroopStopBlade(Fmi2Slave):
+    """Articulated rotor blade dropped onto its droop stop (Keller 1997), FMI 2.0 co-simulation."""
+
+    author = "droopstop developers"
+    description = (
+        "Articulated helicopter rotor blade with a droop stop (and optional flap stop) as a conditional "
+        "rotational spring, cubic-Hermite FE, integrated in physical space (Newmark), modal swapping off/on, "
+        "or event-driven exact modal phases (J. A. Keller, Penn State MS thesis, 1997).  SI units."
+    )
+    version = droopstop.__version__
+    license = "MIT"
+    copyright = "droopstop developers"
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=1.0, step_size=1e-3)
+    log_categories = {
+        **Fmi2Slave.log_categories,
+        "logDroopStop": "Model events: initialisation, contacts, state handling.",
+    }
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        names = [p.name for p in PARAMETERS] + [o.name for o in OUTPUTS]
+        self.guid = (
+            "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"droopstop:{droopstop.__version__}:" + ",".join(names))) + "}"
+        )
+        self._values = {p.name: p.default for p in PARAMETERS}
+        self._core: BladeCoSim | None = None
+        self._refused: str | None = None
+        self._start_time = 0.0
+        C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial  # noqa: E741
+        for p in PARAMETERS:
+            kw = dict(
+                causality=C.parameter,
+                variability=V.fixed,
+                description=self._describe(p),
+                getter=self._param_getter(p.name),
+                setter=self._param_setter(p.name),
+            )
+            if p.kind is float:
+                self.register_variable(UReal(p.name, p.unit or "1", **kw))
+            elif p.kind is int:
+                self.register_variable(Integer(p.name, **kw))
+            elif p.kind is bool:
+                self.register_variable(Boolean(p.name, **kw))
+            else:
+                self.register_variable(String(p.name, **kw))
+        for o in OUTPUTS:
+            kw = dict(causality=C.output, initial=I.exact, description=o.description, getter=self._out_getter(o))
+            if o.kind is float:
+                self.register_variable(UReal(o.name, o.unit or "1", variability=V.continuous, **kw))
+            elif o.kind is int:
+                self.register_variable(Integer(o.name, variability=V.discrete, **kw))
+            else:
+                self.register_variable(Boolean(o.name, variability=V.discrete, **kw))
+
+    # ------------------------------------------------------------------ model description
+    @staticmethod
+    def _describe(p) -> str:
+        rng = f" Allowed: {p.range_text()}." if p.kind is not bool else ""
+        return f"{p.description}.{rng} Default {p.default!r}."
+
+    def to_xml(self, model_options=dict()):  # noqa: B006 - signature of the base class
+        root = super().to_xml(model_options)
+        used = sorted({v.unit for v in self.vars.values() if isinstance(v, UReal)})
+        ud = Element("UnitDefinitions")
+        for name in used:
+            unit = SubElement(ud, "Unit", {"name": name})
+            if UNITS.get(name):
+                SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+        # schema order: after CoSimulation, before LogCategories / DefaultExperiment
+        root.insert(list(root).index(root.find("CoSimulation")) + 1, ud)
+        return root
+
+    # ------------------------------------------------------------------ variable access
+    def _param_getter(self, name):
+        return lambda: self._values[name]
+
+    def _param_setter(self, name):
+        def setter(value):
+            if self._core is not None or self._refused is not None:
+                self._log(
+                    f"parameter {name} is fixed after initialisation: set to {value!r} refused, "
+                    f"keeping {self._values[name]!r}",
+                    Fmi2Status.error,
+                )
+                return
+            self._values[name] = value
+
+        return setter
+
+    def _out_getter(self, spec):
+        name, start = spec.name, spec.start
+
+        def getter():
+            core = self._core
+            return start if core is None else core.outputs[name]
+
+        return getter
+
+    def _log(self, msg, status=Fmi2Status.ok, category=None):
+        if category is None and status == Fmi2Status.ok:
+            category = "logDroopStop"
+        self.log(_fmi_text(msg), status=status, category=category)
+
+    # ------------------------------------------------------------------ life cycle
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._start_time = 0.0 if start_time is None else float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            self._core = BladeCoSim.create(self._values, self._start_time)
+        except Exception as exc:  # noqa: BLE001 - ValueError for bad parameters; anything else is refused too
+            # pythonfmu ignores the return value here and an exception would be fmi2Fatal: refuse
+            # softly instead; every do_step then returns fmi2Discard with this reason
+            self._refused = str(exc)
+            self._core = None
+            reason = str(exc) if isinstance(exc, ValueError) else f"internal error {type(exc).__name__}: {exc}"
+            self._refused = reason
+            self._log(f"initialisation refused: {reason}", Fmi2Status.error)
+            return
+        for w in self._core.warnings:
+            self._log(w, Fmi2Status.warning)
+        c = self._core
+        self._log(
+            f"initialised: {c.model.describe()}; method {c.params['solver.method']}, "
+            f"dt {c.solver.dt if c.solver.dt else 'event-driven'}, beta0 {c.params['init.hingeAngle']!r} rad"
+        )
+
+    def do_step(self, current_time, step_size):
+        if self._core is None:
+            why = self._refused or "the FMU is not initialised (call fmi2ExitInitializationMode first)"
+            self._log(f"do_step(t={current_time!r}, h={step_size!r}) refused: {why}", Fmi2Status.discard)
+            return False
+        try:
+            n_before = self._core.outputs["droopStop.contacts"]
+            ok, reason = self._core.do_step(current_time, step_size)
+        except Exception as exc:  # noqa: BLE001 - an FMU must never raise into its host
+            ok, reason = (
+                False,
+                f"do_step(t={current_time!r}, h={step_size!r}): internal error {type(exc).__name__}: {exc}",
+            )
+        if not ok:
+            self._log(reason, Fmi2Status.discard)
+            return False
+        if self._core.outputs["droopStop.contacts"] != n_before:
+            self._log(
+                f"droop-stop contact #{self._core.outputs['droopStop.contacts']} at t = "
+                f"{self._core.outputs['droopStop.lastContactTime']:.6g} s"
+            )
+        return True
+
+    # ------------------------------------------------------------------ FMU state
+    def _get_fmu_state(self):
+        return {
+            "values": dict(self._values),
+            "refused": self._refused,
+            "start_time": self._start_time,
+            "core": None if self._core is None else self._core.get_state(),
+        }
+
+    def _set_fmu_state(self, state):
+        try:
+            if not isinstance(state, dict):
+                raise ValueError(f"state must be a mapping, got {type(state).__name__}")
+            if REJECTED in state:
+                raise ValueError(state[REJECTED])
+            if state.get("values") != self._values and self._core is not None:
+                raise ValueError("state was saved by an instance with other parameters")
+            core = state.get("core")
+            if core is None:
+                if self._core is not None:
+                    raise ValueError("state was saved before initialisation; this instance is initialised")
+                self._values = dict(state["values"])
+                return
+            if self._core is None:
+                # a fresh instance: initialise with the state's parameters, then restore
+                if self._refused is not None:
+                    raise ValueError(f"this instance refused its parameters: {self._refused}")
+                values = state["values"]
+                if not isinstance(values, dict):
+                    raise ValueError("state parameters must be a mapping")
+                fresh = BladeCoSim.create(values, float(state.get("start_time", 0.0)))
+                fresh.set_state(core)
+                self._values, self._core = dict(fresh.params), fresh
+            else:
+                self._core.set_state(core)
+        except Exception as exc:  # noqa: BLE001 - a bad state is refused, never fatal
+            self._log(f"FMU state rejected, state unchanged: {exc}", Fmi2Status.error)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return encode_state(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        # static in pythonfmu (no logger here): hand the reason to _set_fmu_state, which logs it
+        try:
+            return decode_state(data)
+        except StateError as exc:
+            return {REJECTED: f"serialised state rejected: {exc}"}
+        except Exception as exc:  # noqa: BLE001
+            return {REJECTED: f"serialised state rejected: {type(exc).__name__}: {exc}"}

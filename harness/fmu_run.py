@@ -1,0 +1,136 @@
+"""Run the DroopStopBlade FMU with FMPy, and check what FMPy does not.
+
+:func:`simulate` wraps :func:`fmpy.simulate_fmu`.  FMPy returns a *shortened* result, without
+raising, when a step is discarded (fmi2Discard); :func:`simulate` compares the last time with the
+stop time and reports the run as failed with the FMU's own logged reason, keeping the rows computed.
+
+:func:`release_pythonfmu` works around an exit-time heap corruption of pythonfmu's binary (a global
+is freed before the library's unload hook uses it): it calls the exported
+``finalizePythonInterpreter()`` of every loaded pythonfmu FMU library once, after the last instance
+has been freed.  :func:`install_exit_fix` registers it with :mod:`atexit`.
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["FmuRun", "simulate", "check_complete", "release_pythonfmu", "install_exit_fix"]
+
+
+@dataclass
+class FmuRun:
+    """Result of an FMU run: FMPy's structured array, status ('finished' or 'failed'), reason, log."""
+
+    result: np.ndarray
+    status: str
+    message: str = ""
+    log: list = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "finished"
+
+    def __getitem__(self, name):
+        return self.result[name]
+
+
+def check_complete(result: np.ndarray, stop_time: float, start_time: float = 0.0) -> str:
+    """'' when ``result`` reaches ``stop_time``, else why not (FMPy silently shortens discarded runs)."""
+    if result is None or len(result) == 0:
+        return "the FMU produced no result rows"
+    t_end = float(result["time"][-1])
+    tol = 1e-9 * max(1.0, abs(stop_time))
+    if t_end < stop_time - tol:
+        return f"result stops at t = {t_end!r} s before the stop time {stop_time!r} s (a step was discarded)"
+    if len(result) >= 2 and result["time"][-1] == result["time"][-2] and stop_time > start_time:
+        return f"result repeats its last time {t_end!r} s (a step was discarded)"
+    return ""
+
+
+def simulate(
+    fmu: str | os.PathLike,
+    start_values: dict | None = None,
+    stop_time: float = 1.0,
+    output_interval: float = 1e-3,
+    start_time: float = 0.0,
+    output: list | None = None,
+    logging: bool = True,
+) -> FmuRun:
+    """Simulate ``fmu`` with FMPy; never raises for a failing FMU, the failure is in the returned run."""
+    from fmpy import simulate_fmu
+
+    if not (np.isfinite(stop_time) and np.isfinite(output_interval) and output_interval > 0 and stop_time > start_time):
+        raise ValueError(
+            f"need finite stop_time > start_time and output_interval > 0, got stop_time={stop_time!r}, "
+            f"start_time={start_time!r}, output_interval={output_interval!r}"
+        )
+    log: list = []
+
+    def logger(_component, _instance, status, category, message):
+        log.append((int(status), category.decode() if category else "", message.decode(errors="replace")))
+
+    try:
+        result = simulate_fmu(
+            str(fmu),
+            start_time=start_time,
+            stop_time=stop_time,
+            output_interval=output_interval,
+            start_values=dict(start_values or {}),
+            output=output,
+            debug_logging=logging,
+            logger=logger if logging else None,
+            validate=True,
+        )
+    except Exception as exc:  # noqa: BLE001 - report, keep the log
+        return FmuRun(np.zeros(0, dtype=[("time", float)]), "failed", f"{type(exc).__name__}: {exc}", log)
+    why = check_complete(result, stop_time, start_time)
+    if why:
+        reasons = [m for s, _, m in log if s >= 2]  # discard / error messages of the FMU
+        why += ": " + (reasons[-1] if reasons else "no reason logged")
+        return FmuRun(result, "failed", why, log)
+    return FmuRun(result, "finished", "", log)
+
+
+def _pythonfmu_libraries() -> list[str]:
+    libs = []
+    try:
+        with open("/proc/self/maps") as fh:
+            for line in fh:
+                path = line.split()[-1] if "/" in line else ""
+                if "/binaries/linux64/" in path and path.endswith(".so") and path not in libs:
+                    libs.append(path)
+    except OSError:
+        pass
+    return libs
+
+
+def release_pythonfmu() -> int:
+    """Call finalizePythonInterpreter() of every loaded pythonfmu FMU library; returns how many."""
+    n = 0
+    for path in _pythonfmu_libraries():
+        try:
+            lib = ctypes.CDLL(path, mode=os.RTLD_NOLOAD | os.RTLD_LAZY)
+            fn = getattr(lib, "finalizePythonInterpreter", None)
+        except OSError:
+            continue
+        if fn is not None:
+            fn()
+            n += 1
+    return n
+
+
+def install_exit_fix() -> None:
+    """Register :func:`release_pythonfmu` to run at interpreter exit (idempotent)."""
+    if not getattr(install_exit_fix, "_done", False):
+        atexit.register(release_pythonfmu)
+        install_exit_fix._done = True
+
+
+def default_fmu() -> Path:
+    return Path(__file__).resolve().parents[1] / "dist" / "DroopStopBlade.fmu"

@@ -1,0 +1,267 @@
+"""Tier 3: the pythonfmu slave class tested directly, without building an FMU."""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from pathlib import Path
+from xml.etree.ElementTree import tostring
+
+import numpy as np
+import pytest
+from misuse_cases import CASES
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real
+
+from droopstop.cosim import OUTPUTS, PARAMETERS, BladeCoSim
+from droopstop.drop import simulate_drop
+from droopstop.presets import model_blade
+from droopstop.statecodec import decode_state, encode_state
+from droopstop.units import DEG
+
+SCRIPT = Path(__file__).resolve().parents[1] / "fmu_src" / "droopstopblade_fmi2_slave.py"
+
+
+def load_class():
+    spec = importlib.util.spec_from_file_location("droopstopblade_fmi2_slave", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+MOD = load_class()
+Slave = MOD.DroopStopBlade
+
+
+class Driver:
+    """Minimal in-process master: FMI calls on the slave object, logs collected from its queue."""
+
+    def __init__(self, name="t", **values):
+        self.s = Slave(instance_name=name)
+        self.by_name = {v.name: v for v in self.s.vars.values()}
+        for k, v in values.items():
+            self.set(k, v)
+
+    def set(self, name, value):
+        var = self.by_name[name]
+        {Real: self.s.set_real, Integer: self.s.set_integer, Boolean: self.s.set_boolean}.get(
+            type(var).__mro__[1] if isinstance(var, MOD.UReal) else type(var), self.s.set_string
+        )([var.value_reference], [value])
+
+    def get(self, name):
+        var = self.by_name[name]
+        if isinstance(var, Real):
+            return self.s.get_real([var.value_reference])[0]
+        if isinstance(var, Integer):
+            return self.s.get_integer([var.value_reference])[0]
+        if isinstance(var, Boolean):
+            return self.s.get_boolean([var.value_reference])[0]
+        return self.s.get_string([var.value_reference])[0]
+
+    def init(self, start=0.0):
+        self.s.setup_experiment(start, None, None)
+        self.s.enter_initialization_mode()
+        self.s.exit_initialization_mode()
+
+    def logs(self, min_status=0):
+        return [(m.status, m.category, m.msg) for m in self.s.log_queue if int(m.status) >= min_status]
+
+
+def test_variables_have_units_descriptions_and_the_right_kinds():
+    s = Slave(instance_name="x")
+    names = [v.name for v in s.vars.values()]
+    assert names == [p.name for p in PARAMETERS] + [o.name for o in OUTPUTS]
+    for v in s.vars.values():
+        assert v.description
+        if isinstance(v, Real):
+            assert isinstance(v, MOD.UReal) and v.unit in MOD.UNITS
+        if v.causality == Fmi2Causality.output:
+            assert v.initial == Fmi2Initial.exact
+            if isinstance(v, (Boolean, Integer)):
+                assert v.variability == Fmi2Variability.discrete
+        else:
+            assert v.causality == Fmi2Causality.parameter and v.variability == Fmi2Variability.fixed
+    xml = tostring(s.to_xml()).decode()
+    for unit in {v.unit for v in s.vars.values() if isinstance(v, Real)}:
+        assert f'<Unit name="{unit}"' in xml
+    assert xml.index("<UnitDefinitions>") > xml.index("<CoSimulation")
+    assert 'unit="rad"' in xml and 'unit="N.m"' in xml and 'unit="m/s"' in xml
+
+
+def test_guid_is_deterministic():
+    assert Slave(instance_name="a").guid == Slave(instance_name="b").guid
+
+
+def test_steps_match_the_core_and_the_library_bit_for_bit():
+    d = Driver()
+    d.init()
+    core = BladeCoSim.create({})
+    for t, h in master_grid(200):
+        assert d.s.do_step(t, h)
+        assert core.do_step(t, h)[0]
+    for o in OUTPUTS:
+        assert d.get(o.name) == core.outputs[o.name]
+    lib = simulate_drop(model_blade(), 2.6 * DEG, "exact", 4, "modal", t_end=0.2, output_dt=1e-3)
+    e = Driver(**{"solver.method": "exact"})
+    e.init()
+    for t, h in master_grid(200):
+        assert e.s.do_step(t, h)
+    assert e.get("tip.deflection") == lib.tip_deflection[-1]
+    assert e.get("hinge.angle") == lib.hinge_angle[-1]
+    assert e.get("gauge[1].strain") == lib.strain[-1, 0]
+
+
+def master_grid(n, dt=1e-3):
+    """FMPy's communication points: t_k = k dt, h_k = t_{k+1} - t_k."""
+    return [(k * dt, (k + 1) * dt - k * dt) for k in range(n)]
+
+
+def test_outputs_before_initialisation_are_the_start_values():
+    d = Driver()
+    for o in OUTPUTS:
+        assert d.get(o.name) == o.start
+
+
+def test_state_round_trip_and_serialisation():
+    d = Driver()
+    d.init()
+    for k in range(50):
+        d.s.do_step(k * 1e-3, 1e-3)
+    st = d.s._get_fmu_state()
+    blob = Slave._fmu_state_to_bytes(st)
+    assert blob.startswith(b"DROOPSTOP-STATE")
+    for k in range(50, 120):
+        d.s.do_step(k * 1e-3, 1e-3)
+    ref = {o.name: d.get(o.name) for o in OUTPUTS}
+    d.s._set_fmu_state(st)
+    for k in range(50, 120):
+        d.s.do_step(k * 1e-3, 1e-3)
+    assert {o.name: d.get(o.name) for o in OUTPUTS} == ref
+    fresh = Driver("fresh")
+    fresh.init()
+    fresh.s._set_fmu_state(Slave._fmu_state_from_bytes(blob))
+    assert not fresh.logs(min_status=int(Fmi2Status.warning))
+    for k in range(50, 120):
+        fresh.s.do_step(k * 1e-3, 1e-3)
+    assert {o.name: fresh.get(o.name) for o in OUTPUTS} == ref
+
+
+def test_state_object_is_independent_of_later_steps():
+    d = Driver()
+    d.init()
+    d.s.do_step(0.0, 1e-3)
+    st = d.s._get_fmu_state()
+    before = encode_state(st)
+    d.s.do_step(1e-3, 1e-3)
+    assert encode_state(st) == before
+
+
+def test_three_instances_are_independent():
+    angles = (2.6 * DEG, 5.2 * DEG, 9.7 * DEG)
+    ds = [Driver(f"i{k}", **{"init.hingeAngle": a}) for k, a in enumerate(angles)]
+    for d in ds:
+        d.init()
+    for k in range(100):
+        for d in ds:
+            assert d.s.do_step(k * 1e-3, 1e-3)
+    for d, a in zip(ds, angles):
+        alone = Driver("alone", **{"init.hingeAngle": a})
+        alone.init()
+        for k in range(100):
+            alone.s.do_step(k * 1e-3, 1e-3)
+        assert d.get("tip.deflection") == alone.get("tip.deflection")
+        assert d.get("droopStop.contacts") == alone.get("droopStop.contacts")
+
+
+def _state_bytes(kind):
+    if kind == "corrupt":
+        d = Driver()
+        d.init()
+        blob = bytearray(Slave._fmu_state_to_bytes(d.s._get_fmu_state()))
+        blob[-20] ^= 0x01
+        return bytes(blob)
+    if kind == "garbage":
+        return b"\x80\x04\x95cos\nsystem\n(S'echo pwned'\ntR."  # a pickle payload: must never be loaded
+    if kind == "empty":
+        return b""
+    d = Driver(**({"init.hingeAngle": 5.2 * DEG} if kind == "other_params" else {}))
+    d.init()
+    st = d.s._get_fmu_state()
+    if kind == "hostile":
+        st = decode_state(encode_state(st))
+        st["core"]["solver"]["z"] = np.zeros(3)
+    return Slave._fmu_state_to_bytes(st)
+
+
+def run_case(params, actions):
+    d = Driver(**params)
+    results = []
+    for act in actions:
+        if act[0] == "init":
+            d.init()
+        elif act[0] == "step":
+            results.append(d.s.do_step(act[1], act[2]))
+        elif act[0] == "set":
+            d.set(act[1], act[2])
+        elif act[0] == "state":
+            d.s._set_fmu_state(Slave._fmu_state_from_bytes(_state_bytes(act[1])))
+    return d, results
+
+
+@pytest.mark.parametrize("name, params, actions, expected", CASES, ids=[c[0] for c in CASES])
+def test_misuse_is_logged_and_refused(name, params, actions, expected):
+    d, results = run_case(params, actions)
+    msgs = [m for _, _, m in d.logs(min_status=int(Fmi2Status.warning))]
+    assert any(expected in m for m in msgs), msgs
+    assert all(r is False for r in results)  # every step of a misuse case is refused
+    # the instance is still usable where it was initialised with good parameters
+    if d.s._core is not None:
+        t = d.s._core.time
+        assert d.s.do_step(t, 1e-3)
+
+
+def test_refused_step_leaves_the_state_unchanged():
+    d = Driver()
+    d.init()
+    d.s.do_step(0.0, 1e-3)
+    before = {o.name: d.get(o.name) for o in OUTPUTS}
+    assert d.s.do_step(1e-3, -1.0) is False
+    assert d.s.do_step(1e-3, math.inf) is False
+    assert {o.name: d.get(o.name) for o in OUTPUTS} == before
+    assert d.s.do_step(1e-3, 1e-3)
+
+
+def test_failed_solver_step_is_rolled_back(monkeypatch):
+    d = Driver()
+    d.init()
+    d.s.do_step(0.0, 1e-3)
+    before = d.s._core.solver.get_state()
+    outs = {o.name: d.get(o.name) for o in OUTPUTS}
+    core = d.s._core
+
+    def broken(t):
+        core.solver.t = t  # pretend progress, then fail
+        return core.solver._fail("injected failure")
+
+    monkeypatch.setattr(core.solver, "advance_to", broken)
+    assert d.s.do_step(1e-3, 1e-3) is False
+    assert any("injected failure" in m for _, _, m in d.logs(min_status=2))
+    monkeypatch.undo()
+    after = d.s._core.solver.get_state()
+    np.testing.assert_array_equal(after["z"], before["z"])
+    assert after["t"] == before["t"] and after["status_flag"] == "running"
+    assert {o.name: d.get(o.name) for o in OUTPUTS} == outs
+    assert d.s.do_step(1e-3, 1e-3)
+
+
+def test_percent_signs_are_escaped_for_the_printf_logger():
+    d = Driver(**{"blade.preset": "100%"})
+    d.init()
+    assert any("100%%" in m for _, _, m in d.logs(min_status=3))
+
+
+def test_start_time_is_honoured():
+    d = Driver()
+    d.init(start=2.0)
+    assert d.s.do_step(2.0, 1e-3)
+    assert d.s._core.time == pytest.approx(2.001)

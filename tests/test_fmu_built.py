@@ -1,0 +1,284 @@
+"""Tier 4: the built FMU in FMPy, libcosimpy and a C host (each FMU run in its own process)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from misuse_cases import CASES
+
+from droopstop.cosim import OUTPUTS
+from droopstop.drop import simulate_drop
+from droopstop.presets import model_blade
+from droopstop.units import DEG
+
+from conftest import ROOT, TESTS, run_job
+
+pytestmark = pytest.mark.fmu
+VENV_BIN = Path(sys.executable).parent
+
+
+def test_fmpy_validate_reports_no_problems(fmu_path):
+    proc = subprocess.run([str(VENV_BIN / "fmpy"), "validate", str(fmu_path)], capture_output=True, text=True)
+    assert proc.returncode == 0 and "No problems found" in proc.stdout, proc.stdout + proc.stderr
+
+
+def test_fmutool_check_passes(fmu_path):
+    proc = subprocess.run(
+        [str(VENV_BIN / "fmutool"), "-input", str(fmu_path), "-check"], capture_output=True, text=True
+    )
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert "compliant with FMI-2.0" in out and "No semantic error" in out
+
+
+def test_model_description_metadata(fmu_path):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu_path))
+    import tomllib
+
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert md.version == version and md.author and md.description
+    assert float(md.defaultExperiment.stopTime) == 1.0 and float(md.defaultExperiment.stepSize) == 1e-3
+    cs = md.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and cs.canHandleVariableCommunicationStepSize
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real":
+            assert v.unit, v.name
+        if v.causality == "output":
+            assert v.initial == "exact"
+    units = {u.name for u in md.unitDefinitions}
+    assert {"rad", "m", "m/s", "s", "N.m", "J", "1"} <= units
+    with zipfile.ZipFile(fmu_path) as z:
+        names = set(z.namelist())
+    assert {"documentation/index.html", "documentation/README.md", "extra/DroopStopBlade_ref.csv"} <= names
+    assert "resources/droopstop/cosim.py" in names and "resources/droopstopblade_fmi2_slave.py" in names
+    assert not any("__pycache__" in n for n in names)
+
+
+def test_build_is_deterministic_apart_from_timestamps(fmu_path, tmp_path):
+    other = tmp_path / "again.fmu"
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "build_fmu.py"), "-o", str(other)], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    import re
+
+    with zipfile.ZipFile(fmu_path) as a, zipfile.ZipFile(other) as b:
+        assert a.namelist() == b.namelist()
+        for name in a.namelist():
+            x, y = a.read(name), b.read(name)
+            if name == "modelDescription.xml":
+                x, y = (re.sub(rb'generationDateAndTime="[^"]*"', b"", s) for s in (x, y))
+            assert x == y, name
+    repro = [tmp_path / f"r{k}.fmu" for k in (1, 2)]
+    for r in repro:
+        subprocess.run(
+            [sys.executable, str(ROOT / "build_fmu.py"), "-o", str(r), "--reproducible"],
+            check=True,
+            capture_output=True,
+        )
+    assert repro[0].read_bytes() == repro[1].read_bytes()
+
+
+def test_build_options_and_bad_flags(tmp_path):
+    out = tmp_path / "nostate.fmu"
+    subprocess.run(
+        [sys.executable, str(ROOT / "build_fmu.py"), "-o", str(out), "--no-get-set-state", "--fixed-step"],
+        check=True,
+        capture_output=True,
+    )
+    from fmpy import read_model_description
+
+    cs = read_model_description(str(out)).coSimulation
+    assert not cs.canGetAndSetFMUstate and not cs.canSerializeFMUstate
+    assert not cs.canHandleVariableCommunicationStepSize
+    bad = subprocess.run(
+        [sys.executable, str(ROOT / "build_fmu.py"), "-o", str(tmp_path / "x.zip")], capture_output=True, text=True
+    )
+    assert bad.returncode != 0 and "--output must end in .fmu, got" in bad.stderr
+
+
+@pytest.fixture(scope="module")
+def fmpy_default(fmu_path):
+    return run_job("simulate", fmu=str(fmu_path))
+
+
+def test_fmpy_matches_the_library(fmpy_default):
+    r = fmpy_default
+    assert r["status"] == "finished", r["message"]
+    s = {k: np.array(v) for k, v in r["series"].items()}
+    lib = simulate_drop(model_blade(), 2.6 * DEG, "swap_on", 4, "modal", t_end=1.0, output_dt=1e-3)
+    np.testing.assert_array_equal(s["time"], lib.t)
+    for fmu_name, lib_name in (
+        ("hinge.angle", "hinge_angle"),
+        ("tip.deflection", "tip_deflection"),
+        ("tip.velocity", "tip_velocity"),
+        ("droopStop.moment", "stop_moment"),
+    ):
+        np.testing.assert_allclose(
+            s[fmu_name], getattr(lib, lib_name), rtol=1e-9, atol=1e-9 * np.abs(getattr(lib, lib_name)).max()
+        )
+    for k in range(3):
+        np.testing.assert_allclose(
+            s[f"gauge[{k + 1}].strain"], lib.strain[:, k], rtol=1e-9, atol=1e-9 * np.abs(lib.strain).max()
+        )
+    np.testing.assert_array_equal(s["droopStop.contact"].astype(bool), lib.contact)
+    assert int(s["droopStop.contacts"][-1]) == sum(1 for e in lib.events if e.kind == "contact")
+    # contacts are logged through the FMI logger
+    assert sum("droop-stop contact #" in m for _, _, m in r["log"]) == int(s["droopStop.contacts"][-1])
+
+
+def test_fmpy_matches_the_reference_csv(fmpy_default):
+    from fmpy.util import read_csv
+
+    ref = read_csv(str(ROOT / "fmu_src" / "DroopStopBlade_ref.csv"))
+    s = fmpy_default["series"]
+    for o in OUTPUTS:
+        # same code path and the same communication grid: identical to the last digit of the CSV (%.16g)
+        np.testing.assert_allclose(np.array(s[o.name], float), ref[o.name].astype(float), rtol=1e-15, atol=0)
+
+
+def test_exact_method_is_bit_identical_to_the_library(fmu_path):
+    r = run_job("simulate", fmu=str(fmu_path), start_values={"solver.method": "exact"}, stop_time=0.3)
+    lib = simulate_drop(model_blade(), 2.6 * DEG, "exact", 4, "modal", t_end=0.3, output_dt=1e-3)
+    s = r["series"]
+    assert np.array_equal(np.array(s["tip.deflection"]), lib.tip_deflection)
+    assert np.array_equal(np.array(s["hinge.angle"]), lib.hinge_angle)
+    assert np.array_equal(np.array(s["gauge[1].strain"]), lib.strain[:, 0])
+
+
+def test_outputs_do_not_depend_on_the_communication_step(fmu_path):
+    coarse = run_job(
+        "simulate", fmu=str(fmu_path), start_values={"solver.method": "exact"}, stop_time=0.3, output_interval=5e-3
+    )
+    fine = run_job(
+        "simulate", fmu=str(fmu_path), start_values={"solver.method": "exact"}, stop_time=0.3, output_interval=1e-3
+    )
+    c, f = (np.array(x["series"]["tip.deflection"]) for x in (coarse, fine))
+    np.testing.assert_allclose(c, f[::5], rtol=1e-12, atol=1e-15)
+    # Newmark methods: the same to the method's own error (the rule step is re-divided per interval)
+    a = run_job("simulate", fmu=str(fmu_path), stop_time=0.3, output_interval=5e-3)
+    b = run_job("simulate", fmu=str(fmu_path), stop_time=0.3, output_interval=1e-3)
+    x, y = (np.array(r["series"]["tip.deflection"]) for r in (a, b))
+    assert np.abs(x - y[::5]).max() < 1e-3 * np.abs(y).max()
+
+
+def test_harness_detects_a_shortened_result(fmu_path):
+    r = run_job("simulate", fmu=str(fmu_path), start_values={"blade.nElements": 2})
+    assert r["status"] == "failed"
+    assert "before the stop time" in r["message"] and "blade.nElements = 2 is out of range" in r["message"]
+    assert len(r["series"]["time"]) < 1001
+
+
+def test_get_set_and_serialised_state_are_bit_identical(fmu_path):
+    r = run_job("states", fmu=str(fmu_path))
+    assert r["same_after_restore"] and r["same_after_deserialize"]
+    assert r["unchanged_after_corrupt"]
+    assert any("checksum mismatch" in m for m in r["corrupt_logs"])
+    assert r["ref"]["droopStop.contacts"] >= 2  # the saved window spans contacts
+
+
+def test_three_instances_stepping_alternately_are_independent(fmu_path):
+    r = run_job("instances", fmu=str(fmu_path), angles=[2.6 * DEG, 5.2 * DEG, 9.7 * DEG])
+    assert r["together"] == r["alone"]
+    tips = [o["tip.deflection"] for o in r["together"]]
+    assert len(set(tips)) == 3
+
+
+@pytest.fixture(scope="module")
+def misuse(fmu_path):
+    return {c["name"]: c for c in run_job("misuse", fmu=str(fmu_path), tests_dir=str(TESTS))["cases"]}
+
+
+def test_at_least_15_kinds_of_misuse(misuse):
+    assert len(misuse) >= 15
+
+
+@pytest.mark.parametrize("name", [c[0] for c in CASES])
+def test_misuse_through_the_fmi_logger(misuse, name):
+    c = misuse[name]
+    msgs = [m for st, _, m in c["logs"] if st >= 1]
+    assert any(c["expected"] in m for m in msgs), msgs
+    assert all(st == 2 for st in c["statuses"])  # every step of a misuse case: fmi2Discard
+    if c["usable"] is not None:
+        assert c["usable"]
+
+
+def test_libcosimpy_gives_the_same_outputs(fmu_path, fmpy_default):
+    r = run_job("libcosim", fmu=str(fmu_path))
+    assert r["ok"]
+    s = fmpy_default["series"]
+    for name in ("hinge.angle", "tip.deflection", "gauge[1].strain"):
+        ts = r["series"][name]
+        np.testing.assert_allclose(ts["t"], np.array(s["time"][1 : len(ts["t"]) + 1]), rtol=1e-12)
+        np.testing.assert_allclose(ts["v"], np.array(s[name][1 : len(ts["v"]) + 1]), rtol=1e-9, atol=1e-15)
+        assert r["final"][name] == pytest.approx(s[name][-1], rel=1e-9, abs=1e-15)
+    assert r["contacts"] == s["droopStop.contacts"][-1]
+
+
+def _libpython() -> str:
+    libdir = sysconfig.get_config_var("LIBDIR")
+    name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
+    path = Path(libdir) / name
+    assert path.exists(), path
+    return str(path)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+def test_c_host_runs_the_drop(fmu_path, tmp_path, fmpy_default):
+    import fmpy
+    from fmpy import extract, read_model_description
+
+    headers = Path(fmpy.__file__).parent / "c-code"
+    exe = tmp_path / "host"
+    subprocess.run(
+        ["gcc", "-O1", "-Wall", "-Werror", "-o", str(exe), str(TESTS / "c_host" / "host.c"), f"-I{headers}", "-ldl"],
+        check=True,
+        capture_output=True,
+    )
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    folder = extract(str(fmu_path), str(tmp_path / "fmu"))
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONHOME", "PYTHONPATH")}
+    env["PATH"] = f"{VENV_BIN}{os.pathsep}{env.get('PATH', '')}"
+    env["LD_PRELOAD"] = _libpython()
+    args = [
+        str(exe),
+        str(Path(folder).resolve()),
+        md.guid,
+        "1000",
+        "0.001",
+        str(vr["init.hingeAngle"]),
+        repr(2.6 * DEG),
+        str(vr["hinge.angle"]),
+        str(vr["tip.deflection"]),
+        str(vr["droopStop.contacts"]),
+    ]
+    proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("t=")]
+    assert len(lines) == 10
+    s = fmpy_default["series"]
+    for line in lines:
+        f = dict(kv.split("=") for kv in line.split())
+        k = int(round(float(f["t"]) / 1e-3))
+        assert float(f["hinge"]) == pytest.approx(s["hinge.angle"][k], rel=1e-9, abs=1e-15)
+        assert float(f["tip"]) == pytest.approx(s["tip.deflection"][k], rel=1e-9, abs=1e-15)
+    assert int(f["contacts"]) == s["droopStop.contacts"][-1]
+
+
+def test_twenty_runs_without_an_abort(fmu_path):
+    """pythonfmu processes have been seen to abort at exit; every run here must exit 0 with one result."""
+    results = [run_job("smoke", fmu=str(fmu_path)) for _ in range(20)]
+    assert all(r["status"] == "finished" and r["states_ok"] for r in results)
+    assert len({(r["n"], r["tip_min"]) for r in results}) == 1
