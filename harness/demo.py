@@ -3,6 +3,8 @@
 1. The calibrated preset tables against the thesis (Tables 3-2 and 3-3).
 2. The five drop tests of the thesis (2.6, 4.0, 5.2, 7.6, 9.7 deg) with modal swapping on (4 modes,
    measured damping): a peaks table with the published values, and PNG plots in ``results/``.
+3. Build ``dist/DroopStopBlade.fmu`` and run its default experiment (the 2.6 deg drop) with FMPy,
+   compared with the library.
 """
 
 from __future__ import annotations
@@ -63,6 +65,40 @@ def drop_tests(out_dir: Path, method: str = "swap_on", n_modes: int = 4) -> bool
     return ok
 
 
+def fmu_drop(out_dir: Path) -> bool:
+    """Build the FMU, simulate its default experiment with FMPy and compare with simulate_drop."""
+    import importlib.util
+
+    from .fmu_run import install_exit_fix, simulate
+
+    install_exit_fix()
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("build_fmu", root / "build_fmu.py")
+    build_fmu = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build_fmu)
+    fmu = build_fmu.build(root / "dist" / "DroopStopBlade.fmu")
+    print(f"\n== FMU built: {fmu}")
+    run = simulate(fmu)
+    if not run.ok:
+        print("FMU run FAILED:", run.message)
+        return False
+    lib = simulate_drop(get_preset("model_blade"), 2.6 * DEG, "swap_on", 4, "modal", t_end=1.0, output_dt=1e-3)
+    res = run.result
+    print(
+        f"FMPy: {len(res)} rows to t = {res['time'][-1]:g} s, {int(res['droopStop.contacts'][-1])} droop-stop contacts"
+    )
+    for fmu_name, lib_name in (("hinge.angle", "hinge_angle"), ("tip.deflection", "tip_deflection")):
+        err = np.abs(res[fmu_name] - getattr(lib, lib_name)).max() / np.abs(getattr(lib, lib_name)).max()
+        print(f"  {fmu_name:16s} max |FMU - library| / max |library| = {err:.2e}")
+    L = lib.length
+    print(f"  max downward tip deflection {res['tip.deflection'].min() / L:.4f} L (thesis -0.085 L)")
+    from fmpy.util import write_csv
+
+    write_csv(str(out_dir / "fmu_drop_2.6deg.csv"), res)
+    print(f"  FMPy result in {out_dir / 'fmu_drop_2.6deg.csv'}")
+    return True
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results"), help="output folder for plots and CSV")
@@ -70,7 +106,7 @@ def main(argv=None) -> int:
     ok = frequency_tables()
     print("\ncalibration:", "all targets met" if ok else "SOME TARGETS MISSED")
     ok &= drop_tests(args.out)
-    np.set_printoptions(precision=4)
+    ok &= fmu_drop(args.out)
     return 0 if ok else 1
 
 

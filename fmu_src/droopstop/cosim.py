@@ -315,8 +315,15 @@ class BladeCoSim:
 
     def _refresh(self):
         out = self.solver.outputs()
-        droop_contacts = sum(1 for e in self.solver.events if e.kind == "contact" and e.stop == "droop")
-        last = next((e.t for e in reversed(self.solver.events) if e.kind == "contact" and e.stop == "droop"), -1.0)
+        events = self.solver.events
+        seen, droop_contacts, last = self.__dict__.get("_count", (0, 0, -1.0))
+        if seen > len(events):  # rolled back or restored: count again
+            seen, droop_contacts, last = 0, 0, -1.0
+        for e in events[seen:]:
+            if e.kind == "contact" and e.stop == "droop":
+                droop_contacts += 1
+                last = e.t
+        self._count = (len(events), droop_contacts, last)
         st = self.solver.contact
         strain = out["strain"]
         self.outputs = {
@@ -372,11 +379,13 @@ class BladeCoSim:
         sol = state.get("solver")
         _check_solver_state(self.solver, sol)
         backup = self.solver.get_state()
+        self._count = (0, 0, -1.0)  # recount the contacts of the restored history
         try:
             self.solver.set_state(sol)
             self._refresh()
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             self.solver.set_state(backup)
+            self._count = (0, 0, -1.0)
             self._refresh()
             raise ValueError(f"state does not fit: {type(exc).__name__}: {exc}") from None
 

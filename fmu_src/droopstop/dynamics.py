@@ -342,24 +342,28 @@ class ImpactSystem:
         return float(m.kinetic_energy(v)), float(m.strain_energy(w)), st, float(m.gravity_energy(w))
 
     def _output_ops(self, status: int) -> dict:
-        """Output operators of a phase in its own coordinates (precomputed once)."""
+        """Output operators of a phase in its own coordinates (precomputed once).
+
+        ``R`` stacks the rows of the linear outputs of x: hinge angle, tip, the strains, K_h o and F_g;
+        ``Rv`` those of v: hinge rate, tip velocity.
+        """
         cache = self.__dict__.setdefault("_ops_cache", {})
         ops = cache.get(status)
         if ops is None:
             m, ph = self.model, self.phases[status]
             T, o = ph.T, ph.o
-            stop = self._stop_angle(status)
+            ng = len(self.gauges)
+            R = np.vstack([m.e_beta @ T, m.tip_row @ T, self.strain_rows @ T, T.T @ (m.K_h @ o), T.T @ m.F_g])
+            off = np.concatenate([[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [0.0, m.F_g @ o]])
             ops = {
-                "beta": (m.e_beta @ T, float(m.e_beta @ o)),
-                "tip": (m.tip_row @ T, float(m.tip_row @ o)),
-                "strain": (self.strain_rows @ T, self.strain_rows @ o),
+                "R": np.ascontiguousarray(R),
+                "off": off,
+                "Rv": np.ascontiguousarray(np.vstack([m.e_beta @ T, m.tip_row @ T])),
+                "ng": ng,
                 "MT": T.T @ m.M @ T,
                 "KT": T.T @ m.K_h @ T,
-                "Ko": T.T @ m.K_h @ o,
                 "oKo": float(o @ m.K_h @ o),
-                "FT": T.T @ m.F_g,
-                "Fo": float(m.F_g @ o),
-                "stop": stop,
+                "stop": self._stop_angle(status),
             }
             cache[status] = ops
         return ops
@@ -371,16 +375,12 @@ class ImpactSystem:
         ops = self._output_ops(status)
         X = np.atleast_2d(X)
         V = np.atleast_2d(V)
-        rb, ob = ops["beta"]
-        rt, ot = ops["tip"]
-        Sr, So = ops["strain"]
-
         # einsum's own loops, not BLAS: each row is summed the same way whatever the number of rows,
         # so a single state (the FMU) and a batch (the library) give bit-identical outputs
-        def lin(A, r):
-            return np.einsum("ki,i->k", A, r, optimize=False)
-
-        beta = lin(X, rb) + ob
+        Y = np.einsum("ki,mi->km", X, ops["R"], optimize=False) + ops["off"]
+        Yv = np.einsum("ki,mi->km", V, ops["Rv"], optimize=False)
+        ng = ops["ng"]
+        beta = Y[:, 0]
         stop = ops["stop"]
         KB = self.model.K_beta
         if stop is None:
@@ -392,15 +392,15 @@ class ImpactSystem:
         quad = "ki,ij,kj->k"
         return {
             "hinge_angle": beta,
-            "hinge_rate": lin(V, rb),
-            "tip_deflection": lin(X, rt) + ot,
-            "tip_velocity": lin(V, rt),
-            "strain": np.einsum("ki,gi->kg", X, Sr, optimize=False) + So,
+            "hinge_rate": Yv[:, 0],
+            "tip_deflection": Y[:, 1],
+            "tip_velocity": Yv[:, 1],
+            "strain": Y[:, 2 : 2 + ng],
             "stop_moment": moment,
             "kinetic": 0.5 * np.einsum(quad, V, ops["MT"], V, optimize=False),
-            "elastic": 0.5 * np.einsum(quad, X, ops["KT"], X, optimize=False) + lin(X, ops["Ko"]) + 0.5 * ops["oKo"],
+            "elastic": 0.5 * np.einsum(quad, X, ops["KT"], X, optimize=False) + Y[:, 2 + ng] + 0.5 * ops["oKo"],
             "stop_energy": st,
-            "gravity": -(lin(X, ops["FT"]) + ops["Fo"]),
+            "gravity": -Y[:, 3 + ng],
         }
 
     def outputs(self, status: int, x: np.ndarray, v: np.ndarray) -> dict:

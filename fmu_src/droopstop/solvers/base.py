@@ -321,12 +321,14 @@ class ImpactSolver:
             del self.events[d["n_events"] :]  # events are only ever appended
 
     def checkpoint(self) -> dict:
-        """A cheap restore point (the event list is restored by truncation): see :meth:`rollback`."""
-        return copy.deepcopy(self._state_dict(with_events=False))
+        """A cheap restore point: scalars as they are, arrays copied, the event list restored by
+        truncation (events are only appended): see :meth:`rollback`."""
+        d = self._state_dict(with_events=False)
+        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
 
     def rollback(self, cp: dict) -> None:
         """Return to a :meth:`checkpoint` taken earlier in this run."""
-        self._load_state_dict(copy.deepcopy(cp))
+        self._load_state_dict({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in cp.items()})
 
     def describe(self) -> str:
         return f"{self.name} at t = {self.t:.6g} s, {STATUS_NAMES[self.contact]}, {self.counters}"

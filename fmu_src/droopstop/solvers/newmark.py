@@ -260,11 +260,14 @@ class NewmarkSolver(ImpactSolver):
             n0 = max(1, int(np.ceil((times[i] - t_anchor) / self.dt * (1.0 - 1e-12))))
             h = (times[i] - t_anchor) / n0
             # cumulative step counts at times[i], times[i+1], ... while the step stays the same
-            gaps = np.diff(tarr[i : i + 4096])
-            nj = np.maximum(1, np.ceil(gaps / self.dt * (1.0 - 1e-12)).astype(int))
-            same = np.abs(gaps / nj - h) <= 1e-9 * h
-            n_same = len(same) if np.all(same) else int(np.argmin(same))
-            marks = [n0] + (n0 + np.cumsum(nj[:n_same])).tolist()
+            if i + 1 < len(times):
+                gaps = np.diff(tarr[i : i + 4096])
+                nj = np.maximum(1, np.ceil(gaps / self.dt * (1.0 - 1e-12)).astype(int))
+                same = np.abs(gaps / nj - h) <= 1e-9 * h
+                n_same = len(same) if np.all(same) else int(np.argmin(same))
+                marks = [n0] + (n0 + np.cumsum(nj[:n_same])).tolist()
+            else:
+                marks = [n0]
             total = marks[-1]
             k = 0  # steps done in this run
             m_idx = 0  # next mark
