@@ -16,7 +16,8 @@ import platform
 import statistics
 import sys
 import time
-from pathlib import Path
+
+from _results import append_results
 
 from droopstop import BladeModel
 from droopstop.drop import simulate_drop
@@ -104,10 +105,7 @@ def main(argv=None) -> int:
     text = "\n".join(lines)
     print(text)
     if args.write:
-        path = Path(__file__).with_name("RESULTS.md")
-        old = path.read_text() if path.exists() else "# Benchmark results\n\n"
-        path.write_text(old.rstrip() + "\n\n" + text)
-        print("appended to", path)
+        print("appended to", append_results(text))
     return 0
 
 

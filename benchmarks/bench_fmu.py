@@ -20,6 +20,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _results import append_results  # noqa: E402
+
 from droopstop.cosim import BladeCoSim  # noqa: E402
 from droopstop.drop import simulate_drop  # noqa: E402
 from droopstop.presets import model_blade  # noqa: E402
@@ -101,10 +103,7 @@ def main(argv=None) -> int:
     text = "\n".join(lines) + "\n"
     print(text)
     if args.write:
-        path = Path(__file__).with_name("RESULTS.md")
-        old = path.read_text() if path.exists() else "# Benchmark results\n\n"
-        path.write_text(old.rstrip() + "\n\n" + text)
-        print("appended to", path)
+        print("appended to", append_results(text))
     return 0
 
 

@@ -92,6 +92,9 @@ class OutputSpec:
     start: object
 
 
+#: an angle strictly between -pi/2 and pi/2
+_ANGLE = dict(lo=-math.pi / 2, hi=math.pi / 2, lo_open=True, hi_open=True)
+
 PARAMETERS = (
     ParamSpec("blade.preset", str, "model_blade", description="blade preset", allowed=tuple(sorted(PRESETS))),
     ParamSpec(
@@ -118,10 +121,7 @@ PARAMETERS = (
         2.6 * DEG,
         "rad",
         "initial flap hinge angle of the drop (locked, then released at t = 0)",
-        lo=-math.pi / 2,
-        hi=math.pi / 2,
-        lo_open=True,
-        hi_open=True,
+        **_ANGLE,
     ),
     ParamSpec(
         "droopStop.angle",
@@ -129,10 +129,7 @@ PARAMETERS = (
         0.0,
         "rad",
         "droop-stop angle beta_DS",
-        lo=-math.pi / 2,
-        hi=math.pi / 2,
-        lo_open=True,
-        hi_open=True,
+        **_ANGLE,
     ),
     ParamSpec(
         "flapStop.angle",
@@ -140,10 +137,7 @@ PARAMETERS = (
         1.5 * DEG,
         "rad",
         "flap-stop angle beta_FS (used when flapStop.enabled)",
-        lo=-math.pi / 2,
-        hi=math.pi / 2,
-        lo_open=True,
-        hi_open=True,
+        **_ANGLE,
     ),
     ParamSpec("flapStop.enabled", bool, False, description="enable the flap (upper) stop"),
     ParamSpec(
