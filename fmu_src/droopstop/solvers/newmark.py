@@ -29,7 +29,6 @@ from scipy.linalg import lu_factor, lu_solve
 from scipy.optimize import brentq
 
 from ..dynamics import STATUS_NAMES
-from ._util import hermite_extremum
 from .base import RUNNING, ImpactSolver
 
 __all__ = ["NewmarkSolver"]
@@ -206,11 +205,12 @@ class NewmarkSolver(ImpactSolver):
             else:
                 flag = (Gp <= 0) & (G > 0)
                 dip = (Gp <= 0) & (G <= 0) & (Dp > 0) & (D < 0)
-            cand = np.flatnonzero(dip)
-            if len(cand):
-                # an interior extremum: flag it when the cubic Hermite interpolant crosses zero
-                ext = hermite_extremum(Gp[cand], G[cand], Dp[cand], D[cand], h, ev.falling)
-                flag[cand[(ext <= 0) if ev.falling else (ext > 0)]] = True
+            # an interior extremum: flag it when the cubic Hermite interpolant crosses zero (a few
+            # candidates at most: scalar arithmetic is cheaper than array calls here)
+            for c in np.flatnonzero(dip[: int(np.argmax(flag)) if flag.any() else m]).tolist():
+                if _hermite_dip(Gp[c], G[c], Dp[c] * h, D[c] * h, ev.falling) is not None:
+                    flag[c] = True
+                    break
             hit = np.flatnonzero(flag)
             if len(hit):
                 j = min(j, int(hit[0]))
@@ -474,9 +474,11 @@ class NewmarkSolver(ImpactSolver):
 
         lo, hi = bracket
         g0 = gap(0.0)
-        # the Newmark sub-step map need not be monotone in its step when stiff modes are unresolved:
-        # shrink the bracket to the first of 8 sub-intervals where the event has happened
-        for k in range(1, 8):
+        # the Newmark sub-step map need not be monotone in its step when stiff modes are unresolved
+        # (omega h > 1): shrink the bracket to the first of 8 sub-intervals where the event happened
+        ph = self.system.phases[self.contact]
+        resolved = ph.diagonal and ph.omega is not None and hi * float(ph.omega.max()) < 1.0
+        for k in range(1, 1 if resolved else 8):
             hk = lo + (hi - lo) * k / 8
             if fired(ev, g0, gap(hk)):
                 hi = hk
