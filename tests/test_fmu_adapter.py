@@ -265,3 +265,13 @@ def test_start_time_is_honoured():
     d.init(start=2.0)
     assert d.s.do_step(2.0, 1e-3)
     assert d.s._core.time == pytest.approx(2.001)
+
+
+def test_max_step_replaces_the_thesis_rule():
+    d = Driver(**{"solver.method": "physical", "solver.maxStep": 5e-5})
+    d.init()
+    assert d.s._core.solver.dt == 5e-5
+    assert d.s.do_step(0.0, 1e-3)
+    e = Driver()
+    e.init()
+    assert e.s._core.solver.dt == pytest.approx(e.s._core.system.thesis_dt())

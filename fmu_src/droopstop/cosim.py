@@ -158,7 +158,7 @@ PARAMETERS = (
         float,
         0.0,
         "s",
-        "maximum internal step, 0 = the thesis rule dt = 1/(8 omega_max) (eq. 4.8)",
+        "maximum internal step of the Newmark methods, 0 = the thesis rule dt = 1/(8 omega_max) (eq. 4.8)",
         lo=0.0,
         hi=1.0,
     ),
@@ -268,9 +268,9 @@ class BladeCoSim:
             gauges = [p[f"gauge[{k}].xOverL"] * self.blade.length for k in (1, 2, 3)]
             self.system = ImpactSystem(self.model, method, n_modes, p["damping.model"], gauges, p["flapStop.enabled"])
             w0, v0 = initial_state(self.model, p["init.hingeAngle"])
-            dt = None
-            if p["solver.maxStep"] > 0:
-                dt = min(p["solver.maxStep"], self.system.thesis_dt()) if method != "exact" else None
+            # solver.maxStep > 0 replaces the thesis rule (which for physical space is ~3e-8 s because
+            # of the penalty stop mode); the event-driven exact method has no step
+            dt = p["solver.maxStep"] if p["solver.maxStep"] > 0 and method != "exact" else None
             self.solver = make_solver(self.system, w0, v0, FREE, self.start_time, dt)
         except ValueError as exc:
             raise ValueError(f"invalid parameters: {exc}") from None
