@@ -308,8 +308,14 @@ class BladeCoSim:
         return True, ""
 
     def _refresh(self):
-        out = self.solver.outputs()
-        events = self.solver.events
+        solver = self.solver
+        x, v = solver._state_xv()
+        st = solver.contact
+        # the library's own batch output operators on one row: bit-identical to simulate_drop
+        y = self.system.batch_outputs(st, x[None, :], v[None, :])
+        diss, loss, _work = solver._books()
+        mech = float(y["kinetic"][0] + y["elastic"][0] + y["stop_energy"][0] + y["gravity"][0])
+        events = solver.events
         seen, droop_contacts, last = self.__dict__.get("_count", (0, 0, -1.0))
         if seen > len(events):  # rolled back or restored: count again
             seen, droop_contacts, last = 0, 0, -1.0
@@ -318,24 +324,24 @@ class BladeCoSim:
                 droop_contacts += 1
                 last = e.t
         self._count = (len(events), droop_contacts, last)
-        st = self.solver.contact
-        strain = out["strain"]
+        strain = y["strain"][0].tolist()
+        moment = float(y["stop_moment"][0])
         self.outputs = {
-            "hinge.angle": out["hinge_angle"],
-            "tip.deflection": out["tip_deflection"],
-            "tip.velocity": out["tip_velocity"],
-            "gauge[1].strain": float(strain[0]),
-            "gauge[2].strain": float(strain[1]),
-            "gauge[3].strain": float(strain[2]),
+            "hinge.angle": float(y["hinge_angle"][0]),
+            "tip.deflection": float(y["tip_deflection"][0]),
+            "tip.velocity": float(y["tip_velocity"][0]),
+            "gauge[1].strain": strain[0],
+            "gauge[2].strain": strain[1],
+            "gauge[3].strain": strain[2],
             "droopStop.contact": st == DROOP,
-            "droopStop.moment": out["stop_moment"] if st == DROOP else 0.0,
+            "droopStop.moment": moment if st == DROOP else 0.0,
             "droopStop.contacts": droop_contacts,
             "droopStop.lastContactTime": float(last),
             "flapStop.contact": st == FLAP,
-            "flapStop.moment": out["stop_moment"] if st == FLAP else 0.0,
-            "energy.mechanical": out["mechanical"],
-            "energy.dissipated": out["dissipated"],
-            "energy.impactLoss": out["impact_loss"],
+            "flapStop.moment": moment if st == FLAP else 0.0,
+            "energy.mechanical": mech,
+            "energy.dissipated": float(diss),
+            "energy.impactLoss": float(loss),
         }
 
     # ------------------------------------------------------------------ state
