@@ -97,17 +97,26 @@ def simulate(
     return FmuRun(result, "finished", "", log)
 
 
-def _pythonfmu_libraries() -> list[str]:
+def fmu_libraries_in_maps(lines) -> list[str]:
+    """Paths of FMU binaries (``.../binaries/linux64/*.so``) in lines of /proc/<pid>/maps."""
     libs = []
+    for line in lines:
+        if "/" not in line:
+            continue
+        # the path is the rest of the line; a host may have deleted the extracted FMU already
+        # (libcosim does), which /proc shows as "<path> (deleted)"
+        path = line[line.index("/") :].rstrip("\n").removesuffix(" (deleted)")
+        if "/binaries/linux64/" in path and path.endswith(".so") and path not in libs:
+            libs.append(path)
+    return libs
+
+
+def _pythonfmu_libraries() -> list[str]:
     try:
         with open("/proc/self/maps") as fh:
-            for line in fh:
-                path = line.split()[-1] if "/" in line else ""
-                if "/binaries/linux64/" in path and path.endswith(".so") and path not in libs:
-                    libs.append(path)
+            return fmu_libraries_in_maps(fh)
     except OSError:
-        pass
-    return libs
+        return []
 
 
 def release_pythonfmu() -> int:

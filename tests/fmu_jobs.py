@@ -278,8 +278,16 @@ def job_smoke(args):
     """The reliability unit: an FMPy simulation plus a state round trip."""
     a = job_simulate({"fmu": args["fmu"], "stop_time": 0.3})
     b = job_states({"fmu": args["fmu"]})
+    c = job_libcosim({"fmu": args["fmu"], "stop_time": 0.1})
     tip = a["series"]["tip.deflection"]
-    return {"status": a["status"], "n": len(tip), "tip_min": min(tip), "states_ok": b["same_after_deserialize"]}
+    return {
+        "status": a["status"],
+        "n": len(tip),
+        "tip_min": min(tip),
+        "states_ok": b["same_after_deserialize"],
+        "libcosim_ok": c["ok"],
+        "libcosim_tip": c["final"]["tip.deflection"],
+    }
 
 
 JOBS = {name[4:]: fn for name, fn in globals().items() if name.startswith("job_")}

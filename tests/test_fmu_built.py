@@ -280,5 +280,20 @@ def test_c_host_runs_the_drop(fmu_path, tmp_path, fmpy_default):
 def test_twenty_runs_without_an_abort(fmu_path):
     """pythonfmu processes have been seen to abort at exit; every run here must exit 0 with one result."""
     results = [run_job("smoke", fmu=str(fmu_path)) for _ in range(20)]
-    assert all(r["status"] == "finished" and r["states_ok"] for r in results)
-    assert len({(r["n"], r["tip_min"]) for r in results}) == 1
+    assert all(r["status"] == "finished" and r["states_ok"] and r["libcosim_ok"] for r in results)
+    assert len({(r["n"], r["tip_min"], r["libcosim_tip"]) for r in results}) == 1
+
+
+def test_exit_fix_finds_fmu_libraries_even_when_deleted():
+    from harness.fmu_run import fmu_libraries_in_maps
+
+    lines = [
+        "7f00-7f10 r-xp 00000000 08:01 123 /tmp/libcosim_1/guid/binaries/linux64/DroopStopBlade.so (deleted)\n",
+        "7f10-7f20 r-xp 00000000 08:01 124 /tmp/fmpy x/binaries/linux64/DroopStopBlade.so\n",
+        "7f20-7f30 r-xp 00000000 08:01 125 /usr/lib/libc.so.6\n",
+        "7f30-7f40 rw-p 00000000 00:00 0 [heap]\n",
+    ]
+    assert fmu_libraries_in_maps(lines) == [
+        "/tmp/libcosim_1/guid/binaries/linux64/DroopStopBlade.so",
+        "/tmp/fmpy x/binaries/linux64/DroopStopBlade.so",
+    ]

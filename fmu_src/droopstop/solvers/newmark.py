@@ -185,42 +185,43 @@ class NewmarkSolver(ImpactSolver):
         P, S = self._powers(self.contact, h, m)
         z0 = self.z
         Z = (P @ z0).reshape(m, 3 * n) + S
-        if not np.all(np.isfinite(Z)):
+        if not np.isfinite(Z).all():
             return 0  # let the single step report the failure
         X, V = Z[:, :n], Z[:, n : 2 * n]
         j = m
-        Gp = np.empty(m)
-        Dp = np.empty(m)
         for ev in ph.events:
-            G = X @ ev.row + ev.off
-            D = V @ ev.row
-            Gp[0] = float(ev.row @ z0[:n]) + ev.off
-            Dp[0] = float(ev.row @ z0[n : 2 * n])
-            Gp[1:] = G[:-1]
-            Dp[1:] = D[:-1]
-            if ev.falling:
-                # crossing into the stop, or inside it (after a truncated release) and moving in
-                flag = ((Gp > 0) & (G <= 0)) | ((Gp <= 0) & (G <= 0) & (D <= 0)) | ((Gp <= 0) & (Dp <= 0))
-                dip = (Gp > 0) & (G > 0) & (Dp < 0) & (D > 0)
-            else:
-                flag = (Gp <= 0) & (G > 0)
-                dip = (Gp <= 0) & (G <= 0) & (Dp > 0) & (D < 0)
-            # an interior extremum: flag it when the cubic Hermite interpolant crosses zero (a few
-            # candidates at most: scalar arithmetic is cheaper than array calls here)
-            for c in np.flatnonzero(dip[: int(np.argmax(flag)) if flag.any() else m]).tolist():
-                if _hermite_dip(Gp[c], G[c], Dp[c] * h, D[c] * h, ev.falling) is not None:
-                    flag[c] = True
+            # a block is a handful of steps: scan the gap and its rate as Python floats
+            G = (X @ ev.row + ev.off).tolist()
+            D = (V @ ev.row).tolist()
+            gp = float(ev.row @ z0[:n]) + ev.off
+            dp = float(ev.row @ z0[n : 2 * n])
+            falling = ev.falling
+            for i in range(j):
+                g, d = G[i], D[i]
+                if falling:
+                    # crossing into the stop, or inside it (after a truncated release) and moving in
+                    hit = (gp > 0 >= g) or (gp <= 0 and ((g <= 0 and d <= 0) or dp <= 0))
+                    dip = not hit and gp > 0 and g > 0 and dp < 0 < d
+                else:
+                    hit = gp <= 0 < g
+                    dip = not hit and gp <= 0 and g <= 0 and dp > 0 > d
+                if dip:
+                    # an interior extremum: flagged when the cubic Hermite interpolant crosses zero
+                    hit = _hermite_dip(gp, g, dp * h, d * h, falling) is not None
+                if hit:
+                    j = i
                     break
-            hit = np.flatnonzero(flag)
-            if len(hit):
-                j = min(j, int(hit[0]))
+                gp, dp = g, d
         if j == 0:
             return 0
         Vp = np.empty((j, n))
         Vp[0] = z0[n : 2 * n]
         Vp[1:] = V[: j - 1]
         vbar = 0.5 * (Vp + V[:j])
-        step_diss = h * np.einsum("ki,ij,kj->k", vbar, ph.C, vbar)
+        if ph.diagonal:
+            step_diss = h * ((vbar * vbar) @ ph.c_diag)
+        else:
+            step_diss = h * np.einsum("ki,ij,kj->k", vbar, ph.C, vbar)
         if keep:
             cum = self.dissipated + np.cumsum(step_diss)
             for i in keep:
