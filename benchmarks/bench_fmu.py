@@ -57,7 +57,7 @@ def main(argv=None) -> int:
         # warm-up of both paths (imports, first extraction)
         simulate_drop(blade, 2.6 * DEG, method, n, "modal", t_end=0.01, output_dt=1e-3)
         simulate(args.fmu, start, stop_time=0.01, logging=False)
-        lib_t, fmu_t, core_t = [], [], []
+        lib_t, fmu_t, core_t, nov_t = [], [], [], []
         for _ in range(args.repeats):
             tic = time.perf_counter()
             r = simulate_drop(model_blade(), 2.6 * DEG, method, n, "modal", t_end=1.0, output_dt=1e-3)
@@ -70,11 +70,15 @@ def main(argv=None) -> int:
             tic = time.perf_counter()
             run = simulate(args.fmu, start, stop_time=1.0, output_interval=1e-3, logging=False)
             fmu_t.append(time.perf_counter() - tic)
+            tic = time.perf_counter()
+            simulate(args.fmu, start, stop_time=1.0, output_interval=1e-3, logging=False, validate=False)
+            nov_t.append(time.perf_counter() - tic)
             if not (r.ok and run.ok):
                 print(f"{method}: run failed: {r.message} {run.message}", file=sys.stderr)
                 return 1
         lib_m, fmu_m, core_m = statistics.median(lib_t), statistics.median(fmu_t), statistics.median(core_t)
-        rows.append((method, n, lib_m, core_m, fmu_m, fmu_m / lib_m))
+        nov_m = statistics.median(nov_t)
+        rows.append((method, n, lib_m, core_m, fmu_m, nov_m, fmu_m / lib_m))
         print(
             f"{method:9s} library {lib_m * 1e3:8.1f} ms   core at 1 ms {core_m * 1e3:8.1f} ms   "
             f"FMU via FMPy {fmu_m * 1e3:8.1f} ms   ratio {fmu_m / lib_m:.2f}",
@@ -87,18 +91,19 @@ def main(argv=None) -> int:
         f"{args.repeats} alternating runs.  Target: FMU / library <= 1.3.",
         "",
         "| method | modes | library simulate_drop [ms] | core stepped at 1 ms [ms] | FMU through FMPy [ms] | "
-        "FMU / library | FMU / core | target met |",
-        "|---|---|---|---|---|---|---|---|",
+        "FMU, validate=False [ms] | FMU / library | FMU / core | target met |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for method, n, lib_m, core_m, fmu_m, ratio in rows:
+    for method, n, lib_m, core_m, fmu_m, nov_m, ratio in rows:
         lines.append(
             f"| {method} | {n or 'FE'} | {lib_m * 1e3:.1f} | {core_m * 1e3:.1f} | {fmu_m * 1e3:.1f} | "
-            f"{ratio:.2f} | {fmu_m / core_m:.2f} | {'yes' if ratio <= 1.3 else 'no'} |"
+            f"{nov_m * 1e3:.1f} | {ratio:.2f} | {fmu_m / core_m:.2f} | {'yes' if ratio <= 1.3 else 'no'} |"
         )
     lines += [
         "",
         "'core stepped at 1 ms' drives droopstop.cosim.BladeCoSim.do_step in a Python loop: the FMU's work",
-        "without FMI, so FMU / core is the cost of FMPy and pythonfmu alone.",
+        "without FMI, so FMU / core is the cost of FMPy and pythonfmu alone.  'validate=False' skips FMPy's",
+        "per-run checks (the FMU itself is validated once by `fmpy validate` in the tests).",
     ]
     text = "\n".join(lines) + "\n"
     print(text)

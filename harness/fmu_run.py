@@ -61,6 +61,7 @@ def simulate(
     start_time: float = 0.0,
     output: list | None = None,
     logging: bool = True,
+    validate: bool = True,
 ) -> FmuRun:
     """Simulate ``fmu`` with FMPy; never raises for a failing FMU, the failure is in the returned run."""
     from fmpy import simulate_fmu
@@ -85,7 +86,7 @@ def simulate(
             output=output,
             debug_logging=logging,
             logger=logger if logging else None,
-            validate=True,
+            validate=validate,
         )
     except Exception as exc:  # noqa: BLE001 - report, keep the log
         return FmuRun(np.zeros(0, dtype=[("time", float)]), "failed", f"{type(exc).__name__}: {exc}", log)
