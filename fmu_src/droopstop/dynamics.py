@@ -55,7 +55,6 @@ __all__ = [
     "GapEvent",
     "Phase",
     "ImpactSystem",
-    "build_system",
 ]
 
 FREE, DROOP, FLAP = 0, 1, 2
@@ -416,8 +415,3 @@ class ImpactSystem:
             return w.copy(), v.copy()
         PT = ph.T.T @ self.model.M
         return PT @ (w - ph.o), PT @ v
-
-
-def build_system(model, method, n_modes=None, damping="modal", gauges=(), flap_stop=False) -> ImpactSystem:
-    """Convenience constructor of :class:`ImpactSystem`."""
-    return ImpactSystem(model, method, n_modes, damping, gauges, flap_stop)

@@ -234,7 +234,21 @@ class ImpactSolver:
         """Cheap record of the current point for batch output: (t, status, x, v, dissipated,
         impact_loss, external_work, n_contacts, last_contact_time)."""
         x, v = self._state_xv()
-        return (self.t, self.contact, x.copy(), v.copy(), *self._books(), self.n_contacts, self.last_contact_time)
+        dissipated, impact_loss, external_work = self._books()
+        return self._snap(x.copy(), v.copy(), dissipated, impact_loss, external_work)
+
+    def _snap(self, x, v, dissipated, impact_loss, external_work) -> tuple:
+        return (
+            self.t,
+            self.contact,
+            x,
+            v,
+            dissipated,
+            impact_loss,
+            external_work,
+            self.n_contacts,
+            self.last_contact_time,
+        )
 
     def _books(self):
         """(dissipated, impact_loss, external_work) up to the current time [J]."""

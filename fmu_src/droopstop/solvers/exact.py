@@ -30,7 +30,7 @@ from ..dynamics import ImpactSystem
 from ._util import hermite_extremum
 from .base import RUNNING, ImpactSolver
 
-__all__ = ["ExactModalSolver", "ModalSolution", "modal_response"]
+__all__ = ["ExactModalSolver", "ModalSolution"]
 
 WINDOW_SAMPLES = 1024
 
@@ -140,11 +140,6 @@ class ModalSolution:
             if integral:
                 iq[:, i] = q0 * s + p0 * s**2 / 2 + f1 * s**3 / (6 * k) + (v0 - p0) * (s - one) / k
         return (q, qd, iq) if integral else (q, qd)
-
-
-def modal_response(q0, v0, f0, f1, omega, c, s):
-    """Closed-form q, q', int q of uncoupled modes at times ``s`` (k,): arrays (k, m)."""
-    return ModalSolution(q0, v0, f0, f1, omega, c)(s, integral=True)
 
 
 class ExactModalSolver(ImpactSolver):

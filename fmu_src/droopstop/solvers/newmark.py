@@ -28,7 +28,7 @@ import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 from scipy.optimize import brentq
 
-from ..dynamics import STATUS_NAMES
+from ._util import hermite_dip
 from .base import RUNNING, ImpactSolver
 
 __all__ = ["NewmarkSolver"]
@@ -207,7 +207,7 @@ class NewmarkSolver(ImpactSolver):
                     dip = not hit and gp <= 0 and g <= 0 and dp > 0 > d
                 if dip:
                     # an interior extremum: flagged when the cubic Hermite interpolant crosses zero
-                    hit = _hermite_dip(gp, g, dp * h, d * h, falling) is not None
+                    hit = hermite_dip(gp, g, dp * h, d * h, falling) is not None
                 if hit:
                     j = i
                     break
@@ -242,7 +242,7 @@ class NewmarkSolver(ImpactSolver):
         intervals with the same h are advanced in blocks of up to BLOCK steps.
         """
         if self.loads.active:
-            return ImpactSolver.advance_through(self, times) if record else self._loads_advance(times)
+            return super().advance_through(times)
         tarr = np.asarray(times, dtype=float)
         times = tarr.tolist()
         snaps: list = []
@@ -280,7 +280,7 @@ class NewmarkSolver(ImpactSolver):
                 done = self._block(h, m, keep) if m > 1 else 0
                 for _idx, x, v, diss in self._kept:
                     self.t = times[i + m_idx]
-                    snaps.append(self._snap_from(x, v, diss))
+                    snaps.append(self._snap(x, v, diss, self.impact_loss, self.external_work))
                     m_idx += 1
                 if not record:
                     m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
@@ -351,27 +351,9 @@ class NewmarkSolver(ImpactSolver):
                     self.t = T
         return self.status_flag == RUNNING, self.message
 
-    def _loads_advance(self, times):
-        for tk in times:
-            ok, msg = ImpactSolver._advance_impl(self, float(tk))
-            if not ok:
-                return [], False, msg
-        return [], True, ""
-
-    def _snap_from(self, x, v, diss):
-        return (
-            self.t,
-            self.contact,
-            x,
-            v,
-            diss,
-            self.impact_loss,
-            self.external_work,
-            self.n_contacts,
-            self.last_contact_time,
-        )
-
     def _advance_impl(self, t_target: float):
+        if self.loads.active:
+            return super()._advance_impl(t_target)  # step by step: the load changes every step
         _, ok, msg = self.advance_through([t_target], record=False)
         return ok, msg
 
@@ -440,7 +422,7 @@ class NewmarkSolver(ImpactSolver):
                 # a dip inside the step: cubic Hermite interpolant of the gap from values and rates
                 d0 = float(ev.row @ z0[n : 2 * n]) * h
                 d1 = float(ev.row @ z1[n : 2 * n]) * h
-                s = _hermite_dip(g0, g1, d0, d1, ev.falling)
+                s = hermite_dip(g0, g1, d0, d1, ev.falling)
                 if s is not None:
                     zs, _ = self._trial(self.contact, z0, self.t, s * h, cache=False)
                     if self._fired(ev, g0, self._gap(ev, zs[:n])):
@@ -520,37 +502,4 @@ class NewmarkSolver(ImpactSolver):
         self.dt = float(d["dt"])
 
     def describe(self) -> str:
-        return f"Newmark/{self.system.method} dt = {self.dt:.3g} s, " + super().describe() + f" {STATUS_NAMES}"
-
-
-def _hermite_dip(g0, g1, d0, d1, falling):
-    """Parameter s in (0, 1) of the interpolant's extremum towards the event side, if any.
-
-    The cubic Hermite p(s) with p(0) = g0, p(1) = g1, p'(0) = d0, p'(1) = d1 (d = rate * h).
-    For a falling event (g > 0 to g <= 0) look for an interior minimum; for rising, a maximum.
-    """
-    # p'(s) = a s^2 + b s + c
-    a = 6 * g0 + 3 * d0 - 6 * g1 + 3 * d1
-    b = -6 * g0 - 4 * d0 + 6 * g1 - 2 * d1
-    c = d0
-    roots = []
-    if abs(a) > 1e-300:
-        disc = b * b - 4 * a * c
-        if disc >= 0:
-            sq = np.sqrt(disc)
-            roots = [(-b - sq) / (2 * a), (-b + sq) / (2 * a)]
-    elif abs(b) > 1e-300:
-        roots = [-c / b]
-    for s in sorted(roots):
-        if 0.0 < s < 1.0:
-            curv = 2 * a * s + b
-            if (falling and curv > 0) or (not falling and curv < 0):
-                p = (
-                    (2 * s**3 - 3 * s**2 + 1) * g0
-                    + (s**3 - 2 * s**2 + s) * d0
-                    + (-2 * s**3 + 3 * s**2) * g1
-                    + (s**3 - s**2) * d1
-                )
-                if (falling and p <= 0) or (not falling and p > 0):
-                    return float(s)
-    return None
+        return f"Newmark/{self.system.method} dt = {self.dt:.3g} s, " + super().describe()
