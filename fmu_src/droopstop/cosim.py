@@ -248,6 +248,7 @@ class BladeCoSim:
             raise ValueError(f"start time {start_time!r} s must be finite")
         clean, warnings = validate_parameters(dict(values or {}))
         self = cls(clean, warnings, float(start_time))
+        self._count = (0, 0, -1.0)  # (events seen, droop contacts, time of the last one)
         self._build()
         return self
 
@@ -308,15 +309,14 @@ class BladeCoSim:
         return True, ""
 
     def _refresh(self):
+        """Outputs at the current point: the library's own output operators on one state
+        (:meth:`ImpactSystem.outputs`, bit-identical to the rows of simulate_drop)."""
         solver = self.solver
-        x, v = solver._state_xv()
+        x, v, (diss, loss, _work) = solver.point()
         st = solver.contact
-        # the library's own batch output operators on one row: bit-identical to simulate_drop
-        y = self.system.batch_outputs(st, x[None, :], v[None, :])
-        diss, loss, _work = solver._books()
-        mech = float(y["kinetic"][0] + y["elastic"][0] + y["stop_energy"][0] + y["gravity"][0])
+        y = self.system.outputs(st, x, v)
         events = solver.events
-        seen, droop_contacts, last = self.__dict__.get("_count", (0, 0, -1.0))
+        seen, droop_contacts, last = self._count
         if seen > len(events):  # rolled back or restored: count again
             seen, droop_contacts, last = 0, 0, -1.0
         for e in events[seen:]:
@@ -324,12 +324,12 @@ class BladeCoSim:
                 droop_contacts += 1
                 last = e.t
         self._count = (len(events), droop_contacts, last)
-        strain = y["strain"][0].tolist()
-        moment = float(y["stop_moment"][0])
+        strain = y["strain"]
+        moment = y["stop_moment"]
         self.outputs = {
-            "hinge.angle": float(y["hinge_angle"][0]),
-            "tip.deflection": float(y["tip_deflection"][0]),
-            "tip.velocity": float(y["tip_velocity"][0]),
+            "hinge.angle": y["hinge_angle"],
+            "tip.deflection": y["tip_deflection"],
+            "tip.velocity": y["tip_velocity"],
             "gauge[1].strain": strain[0],
             "gauge[2].strain": strain[1],
             "gauge[3].strain": strain[2],
@@ -339,7 +339,7 @@ class BladeCoSim:
             "droopStop.lastContactTime": float(last),
             "flapStop.contact": st == FLAP,
             "flapStop.moment": moment if st == FLAP else 0.0,
-            "energy.mechanical": mech,
+            "energy.mechanical": y["kinetic"] + y["elastic"] + y["stop_energy"] + y["gravity"],
             "energy.dissipated": float(diss),
             "energy.impactLoss": float(loss),
         }

@@ -341,26 +341,36 @@ class ImpactSystem:
         return float(m.kinetic_energy(v)), float(m.strain_energy(w)), st, float(m.gravity_energy(w))
 
     def _output_ops(self, status: int) -> dict:
-        """Output operators of a phase in its own coordinates (precomputed once).
+        """Output operators of a phase in its own coordinates z = [x, v] (2 n_s,), precomputed once.
 
-        ``R`` stacks the rows of the linear outputs of x: hinge angle, tip, the strains, K_h o and F_g;
-        ``Rv`` those of v: hinge rate, tip velocity.
+        ``L`` (6 + ng + 2 n_s, 2 n_s) stacks the rows of everything linear in z: hinge angle, tip,
+        the ng strains, (T^T K_h o) . x, (T^T F_g) . x, hinge rate, tip velocity, then KT x and MT v
+        (KT = T^T K_h T, MT = T^T M T) for the elastic and kinetic quadratic forms.
         """
         cache = self.__dict__.setdefault("_ops_cache", {})
         ops = cache.get(status)
         if ops is None:
             m, ph = self.model, self.phases[status]
-            T, o = ph.T, ph.o
+            T, o, n = ph.T, ph.o, ph.n
             ng = len(self.gauges)
-            R = np.vstack([m.e_beta @ T, m.tip_row @ T, self.strain_rows @ T, T.T @ (m.K_h @ o), T.T @ m.F_g])
-            off = np.concatenate([[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [0.0, m.F_g @ o]])
+            on_x = np.vstack([m.e_beta @ T, m.tip_row @ T, self.strain_rows @ T, T.T @ (m.K_h @ o), T.T @ m.F_g])
+            on_v = np.vstack([m.e_beta @ T, m.tip_row @ T])
+            Z = np.zeros
+            L = np.block(
+                [
+                    [on_x, Z((len(on_x), n))],
+                    [Z((2, n)), on_v],
+                    [T.T @ m.K_h @ T, Z((n, n))],
+                    [Z((n, n)), T.T @ m.M @ T],
+                ]
+            )
+            off = np.concatenate([[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [0.0, m.F_g @ o, 0.0, 0.0]])
             ops = {
-                "R": np.ascontiguousarray(R),
+                "L": np.ascontiguousarray(L),
                 "off": off,
-                "Rv": np.ascontiguousarray(np.vstack([m.e_beta @ T, m.tip_row @ T])),
+                "off_list": off.tolist(),
                 "ng": ng,
-                "MT": T.T @ m.M @ T,
-                "KT": T.T @ m.K_h @ T,
+                "n": n,
                 "oKo": float(o @ m.K_h @ o),
                 "stop": self._stop_angle(status),
             }
@@ -370,43 +380,69 @@ class ImpactSystem:
     def batch_outputs(self, status: int, X: np.ndarray, V: np.ndarray) -> dict:
         """Outputs of k states of one status, X and V of shape (k, n_s); every entry is an array (k,)
         except 'strain' (k, n_g): hinge_angle [rad], hinge_rate [rad/s], tip_deflection [m],
-        tip_velocity [m/s], strain [-], stop_moment [N m], kinetic, elastic, stop_energy, gravity [J]."""
+        tip_velocity [m/s], strain [-], stop_moment [N m], kinetic, elastic, stop_energy, gravity [J].
+
+        Row-independent and bit-identical to :meth:`outputs` of each row (see there).
+        """
         ops = self._output_ops(status)
-        X = np.atleast_2d(X)
-        V = np.atleast_2d(V)
-        # einsum's own loops, not BLAS: each row is summed the same way whatever the number of rows,
-        # so a single state (the FMU) and a batch (the library) give bit-identical outputs
-        Y = np.einsum("ki,mi->km", X, ops["R"], optimize=False) + ops["off"]
-        Yv = np.einsum("ki,mi->km", V, ops["Rv"], optimize=False)
+        Zs = np.concatenate((X, V), axis=1)
+        Y, quad = self._linear_and_quadratic(ops, Zs)
         ng = ops["ng"]
-        beta = Y[:, 0]
-        stop = ops["stop"]
-        KB = self.model.K_beta
-        if stop is None:
-            moment = np.zeros(len(beta))
-            st = np.zeros(len(beta))
-        else:
-            moment = -KB * (beta - stop)
-            st = 0.5 * KB * (beta - stop) ** 2
-        quad = "ki,ij,kj->k"
-        return {
-            "hinge_angle": beta,
-            "hinge_rate": Yv[:, 0],
-            "tip_deflection": Y[:, 1],
-            "tip_velocity": Yv[:, 1],
-            "strain": Y[:, 2 : 2 + ng],
-            "stop_moment": moment,
-            "kinetic": 0.5 * np.einsum(quad, V, ops["MT"], V, optimize=False),
-            "elastic": 0.5 * np.einsum(quad, X, ops["KT"], X, optimize=False) + Y[:, 2 + ng] + 0.5 * ops["oKo"],
-            "stop_energy": st,
-            "gravity": -Y[:, 3 + ng],
-        }
+        Y = Y[:, : 6 + ng] + ops["off"]
+        out = self._derived(ops, [Y[:, j] for j in range(6 + ng)], quad[:, 0], quad[:, 1], np.zeros(len(Zs)))
+        out["strain"] = Y[:, 2 : 2 + ng]
+        return out
 
     def outputs(self, status: int, x: np.ndarray, v: np.ndarray) -> dict:
-        """Physical outputs of one state (see :meth:`batch_outputs`), as floats, plus the status."""
-        out = {k: (val[0] if k == "strain" else float(val[0])) for k, val in self.batch_outputs(status, x, v).items()}
+        """Outputs of one state (x, v of shape (n_s,)) as Python floats ('strain' a list), plus the status.
+
+        Bit-identical to the same state's row of :meth:`batch_outputs`: the sums are the same einsum
+        calls (einsum runs its own loops, not BLAS, whose kernels depend on the number of rows), and
+        the rest is the same sequence of IEEE operations on floats instead of arrays.  This is the
+        FMU's per-step path, hence two einsum calls and no other array operation.
+        """
+        ops = self._output_ops(status)
+        Y, quad = self._linear_and_quadratic(ops, np.concatenate((x, v))[None, :])
+        ng = ops["ng"]
+        cols = [y + o for y, o in zip(Y[0, : 6 + ng].tolist(), ops["off_list"])]
+        qx, qv = quad[0].tolist()
+        out = self._derived(ops, cols, qx, qv, 0.0)
+        out["strain"] = cols[2 : 2 + ng]
         out["status"] = status
         return out
+
+    @staticmethod
+    def _linear_and_quadratic(ops, Zs):
+        """(L z (k, 6 + ng + 2 n_s) without the offsets, (x . KT x, v . MT v) (k, 2)) of rows z = [x, v]."""
+        k, n = len(Zs), ops["n"]
+        Y = np.einsum("ki,mi->km", Zs, ops["L"], optimize=False)
+        q = 6 + ops["ng"]  # first column of [KT x, MT v]
+        quad = np.einsum("kci,kci->kc", Zs.reshape(k, 2, n), Y[:, q:].reshape(k, 2, n), optimize=False)
+        return Y, quad
+
+    def _derived(self, ops, cols, qx, qv, zero) -> dict:
+        """Outputs from the linear columns and quadratic forms: the same code on arrays or floats."""
+        ng = ops["ng"]
+        beta = cols[0]
+        stop = ops["stop"]
+        if stop is None:
+            moment, st = zero, zero * 1.0  # two objects, not one array under two names
+        else:
+            KB = self.model.K_beta
+            rel = beta - stop
+            moment = -KB * rel
+            st = 0.5 * KB * rel * rel
+        return {
+            "hinge_angle": beta,
+            "hinge_rate": cols[4 + ng],
+            "tip_deflection": cols[1],
+            "tip_velocity": cols[5 + ng],
+            "stop_moment": moment,
+            "kinetic": 0.5 * qv,
+            "elastic": 0.5 * qx + cols[2 + ng] + 0.5 * ops["oKo"],
+            "stop_energy": st,
+            "gravity": -cols[3 + ng],
+        }
 
     def project_physical(self, status: int, w: np.ndarray, v: np.ndarray):
         """Method coordinates of a physical state (w, v) in ``status`` (M-orthogonal projection for modes)."""

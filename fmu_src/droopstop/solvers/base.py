@@ -233,9 +233,14 @@ class ImpactSolver:
     def snapshot(self) -> tuple:
         """Cheap record of the current point for batch output: (t, status, x, v, dissipated,
         impact_loss, external_work, n_contacts, last_contact_time)."""
-        x, v = self._state_xv()
-        dissipated, impact_loss, external_work = self._books()
+        x, v, (dissipated, impact_loss, external_work) = self.point()
         return self._snap(x.copy(), v.copy(), dissipated, impact_loss, external_work)
+
+    def point(self):
+        """(x, v, (dissipated, impact_loss, external_work)) at the current time: the state in the
+        coordinates of the current status (views, do not modify) and the energy books [J]."""
+        x, v = self._state_xv()
+        return x, v, self._books()
 
     def _snap(self, x, v, dissipated, impact_loss, external_work) -> tuple:
         return (
@@ -335,14 +340,13 @@ class ImpactSolver:
             del self.events[d["n_events"] :]  # events are only ever appended
 
     def checkpoint(self) -> dict:
-        """A cheap restore point: scalars as they are, arrays copied, the event list restored by
-        truncation (events are only appended): see :meth:`rollback`."""
-        d = self._state_dict(with_events=False)
-        return {k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in d.items()}
+        """A cheap restore point (taken before every FMU step): the state dict without the event
+        list, which :meth:`rollback` restores by truncation (events are only ever appended)."""
+        return self._state_dict(with_events=False)
 
     def rollback(self, cp: dict) -> None:
         """Return to a :meth:`checkpoint` taken earlier in this run."""
-        self._load_state_dict({k: (v.copy() if isinstance(v, np.ndarray) else v) for k, v in cp.items()})
+        self._load_state_dict(cp)
 
     def describe(self) -> str:
         return f"{self.name} at t = {self.t:.6g} s, {STATUS_NAMES[self.contact]}, {self.counters}"

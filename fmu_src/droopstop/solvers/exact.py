@@ -203,10 +203,11 @@ class ExactModalSolver(ImpactSolver):
         q, qd = self._eval([self.t - self.tau])
         return q[0], qd[0]
 
-    def _segment_energy(self, s_end):
-        """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity."""
+    def _segment_energy(self, s_end, evaluated=None):
+        """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity;
+        ``evaluated`` is ``self._eval([0, s_end], integral=True)`` if the caller has it already."""
         ph = self.system.phases[self.contact]
-        q, qd, iq = self._eval([0.0, s_end], integral=True)
+        q, qd, iq = self._eval([0.0, s_end], integral=True) if evaluated is None else evaluated
         fe0 = self.f0 - ph.f  # external part of the load at the segment start
         f1 = self.f1
         q0, q1, v0, v1 = q[0], q[1], qd[0], qd[1]
@@ -396,6 +397,14 @@ class ExactModalSolver(ImpactSolver):
         # dissipation and external work of the current phase up to the current time
         d, wk = self._segment_energy(self.t - self.tau)
         return self.dissipated + d, self.impact_loss, self.external_work + wk
+
+    def point(self):
+        # one evaluation of the closed form for the state and the books (the rows of a closed-form
+        # evaluation are independent, so this is bit-identical to _state_xv and _books)
+        s = self.t - self.tau
+        evaluated = self._eval([0.0, s], integral=True)
+        d, wk = self._segment_energy(s, evaluated)
+        return evaluated[0][1], evaluated[1][1], (self.dissipated + d, self.impact_loss, self.external_work + wk)
 
     # ------------------------------------------------------------------ state
     def _state_dict(self, with_events: bool = True):

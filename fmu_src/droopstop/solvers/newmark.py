@@ -22,6 +22,7 @@ so no energy is created at contact.
 from __future__ import annotations
 
 import bisect
+import math
 from collections import OrderedDict
 
 import numpy as np
@@ -48,6 +49,8 @@ class NewmarkSolver(ImpactSolver):
             self.dt = self.system.thesis_dt()
         self._ops: OrderedDict = OrderedDict()
         self._pows: OrderedDict = OrderedDict()
+        self._fast: OrderedDict = OrderedDict()
+        self._h_last = 0.0  # step of the last planned interval [s]
         x, v = self.system.project_physical(status0, w0, v0)
         self._set_xv(status0, x, v)
         self._zeno = 0
@@ -173,6 +176,103 @@ class NewmarkSolver(ImpactSolver):
         size = A.shape[0]
         return P[:m].reshape(m * size, size), S[:m]
 
+    def _block_ops(self, status: int, h: float, m: int):
+        """Everything an event-free block of m steps of size h needs from z0, as ONE stacked
+        operator (the FMU's per-step path: one matrix-vector product per communication step).
+
+        Returns (W (r, 3n), w (r,), n_ev, n_u): W z0 + w stacks, per event, its gap before and after
+        steps 1..m, then its rate likewise (2 (m + 1) rows each); then u_k = sqrt(h) L^T vbar_k for
+        steps k = 1..m, with C = L L^T and vbar_k = (v_{k-1} + v_k)/2 the step's mean velocity, so
+        that the dissipation of the block h sum_k vbar_k^T C vbar_k is u . u (n_u rows); then z_m.
+        """
+        key = (status, h, m)
+        op = self._fast.get(key)
+        if op is not None:
+            self._fast.move_to_end(key)
+            return op
+        ph = self.system.phases[status]
+        n = ph.n
+        P, S = self._powers(status, h, m)
+        size = 3 * n
+        # states 0..m: z_k = P_k z0 + S_k with P_0 = I, S_0 = 0
+        Pk = np.concatenate([np.eye(size)[None], P.reshape(m, size, size)], axis=0)
+        Sk = np.concatenate([np.zeros((1, size)), S], axis=0)
+        rows, offs = [], []
+        for ev in ph.events:
+            rows += [ev.row @ Pk[:, :n, :], ev.row @ Pk[:, n : 2 * n, :]]
+            offs += [Sk[:, :n] @ ev.row + ev.off, Sk[:, n : 2 * n] @ ev.row]
+        # a square root of the damping matrix (C is symmetric positive semi-definite)
+        if ph.diagonal:
+            Lt = np.diag(np.sqrt(np.maximum(ph.c_diag, 0.0)))
+        else:
+            lam, Q = np.linalg.eigh(0.5 * (ph.C + ph.C.T))
+            Lt = (Q * np.sqrt(np.maximum(lam, 0.0))).T
+        keep = np.abs(Lt).max(axis=1) > 0 if Lt.size else np.zeros(0, bool)
+        Lt = np.sqrt(h) * Lt[keep]
+        vbar_op = 0.5 * (Pk[:-1, n : 2 * n, :] + Pk[1:, n : 2 * n, :])  # (m, n, 3n)
+        vbar_off = 0.5 * (Sk[:-1, n : 2 * n] + Sk[1:, n : 2 * n])  # (m, n)
+        n_u = m * len(Lt)
+        rows.append((Lt @ vbar_op).reshape(n_u, size))
+        offs.append((vbar_off @ Lt.T).reshape(n_u))
+        rows.append(Pk[-1])
+        offs.append(Sk[-1])
+        op = (np.ascontiguousarray(np.vstack(rows)), np.concatenate(offs), len(ph.events), n_u)
+        self._fast[key] = op
+        if len(self._fast) > 4:
+            self._fast.popitem(last=False)
+        return op
+
+    @staticmethod
+    def _first_hit(ev, G, D, gp, dp, h, j) -> int:
+        """Index of the first of the steps 0..j-1 that may contain ``ev`` (j if none), from the gap
+        values G and rates D (lists) after each step and gp, dp before the first."""
+        falling = ev.falling
+        for i in range(j):
+            g, d = G[i], D[i]
+            if falling:
+                # crossing into the stop, or inside it (after a truncated release) and moving in
+                hit = (gp > 0 >= g) or (gp <= 0 and ((g <= 0 and d <= 0) or dp <= 0))
+                dip = not hit and gp > 0 and g > 0 and dp < 0 < d
+            else:
+                hit = gp <= 0 < g
+                dip = not hit and gp <= 0 and g <= 0 and dp > 0 > d
+            if dip:
+                # an interior extremum: flagged when the cubic Hermite interpolant crosses zero
+                hit = hermite_dip(gp, g, dp * h, d * h, falling) is not None
+            if hit:
+                return i
+            gp, dp = g, d
+        return j
+
+    def _fast_block(self, h: float, m: int) -> bool:
+        """All m steps of an event-free block at once, or nothing (False) when an event may be
+        inside; same step rule and event scan as :meth:`_block` (the dissipation is the same sum,
+        evaluated as u . u, see :meth:`_block_ops`).  Kept to a handful of array operations: at
+        one call per FMU communication step, numpy's per-call overhead is what costs."""
+        ph = self.system.phases[self.contact]
+        W, w, n_ev, n_u = self._block_ops(self.contact, h, m)
+        y = W @ self.z
+        y += w
+        r = 2 * (m + 1) * n_ev
+        if n_ev:
+            gd = y[:r].tolist()
+            if not math.isfinite(sum(gd)):
+                return False
+            for e, ev in enumerate(ph.events):
+                b = 2 * (m + 1) * e
+                G, D = gd[b : b + m + 1], gd[b + m + 1 : b + 2 * (m + 1)]
+                if self._first_hit(ev, G[1:], D[1:], G[0], D[0], h, m) < m:
+                    return False
+        u = y[r : r + n_u]
+        diss = float(u @ u)
+        z1 = y[r + n_u :]
+        if not (math.isfinite(diss) and math.isfinite(float(z1.sum()))):
+            return False
+        self.dissipated += diss
+        self.z = z1.copy()
+        self.n_steps += m
+        return True
+
     def _block(self, h: float, m: int, keep=None) -> int:
         """Advance up to ``m`` event-free steps of size h at once; returns how many were committed
         (fewer than m when the next step may contain an event, which the caller then takes singly).
@@ -180,6 +280,8 @@ class NewmarkSolver(ImpactSolver):
         ``keep`` (optional list of step indices 1..m) collects snapshots after those steps as
         (index, x, v, dissipated) tuples in ``self._kept``.
         """
+        if not keep and m <= 16 and self._fast_block(h, m):
+            return m  # the common case of a communication step (the FMU): one product
         ph = self.system.phases[self.contact]
         n = ph.n
         P, S = self._powers(self.contact, h, m)
@@ -194,24 +296,7 @@ class NewmarkSolver(ImpactSolver):
             G = (X @ ev.row + ev.off).tolist()
             D = (V @ ev.row).tolist()
             gp = float(ev.row @ z0[:n]) + ev.off
-            dp = float(ev.row @ z0[n : 2 * n])
-            falling = ev.falling
-            for i in range(j):
-                g, d = G[i], D[i]
-                if falling:
-                    # crossing into the stop, or inside it (after a truncated release) and moving in
-                    hit = (gp > 0 >= g) or (gp <= 0 and ((g <= 0 and d <= 0) or dp <= 0))
-                    dip = not hit and gp > 0 and g > 0 and dp < 0 < d
-                else:
-                    hit = gp <= 0 < g
-                    dip = not hit and gp <= 0 and g <= 0 and dp > 0 > d
-                if dip:
-                    # an interior extremum: flagged when the cubic Hermite interpolant crosses zero
-                    hit = hermite_dip(gp, g, dp * h, d * h, falling) is not None
-                if hit:
-                    j = i
-                    break
-                gp, dp = g, d
+            j = self._first_hit(ev, G, D, gp, float(ev.row @ z0[n : 2 * n]), h, j)
         if j == 0:
             return 0
         Vp = np.empty((j, n))
@@ -260,6 +345,11 @@ class NewmarkSolver(ImpactSolver):
             t_anchor = self.t
             n0 = max(1, int(np.ceil((times[i] - t_anchor) / self.dt * (1.0 - 1e-12))))
             h = (times[i] - t_anchor) / n0
+            if abs(h - self._h_last) <= 1e-9 * h:
+                # the same step as before up to round-off of the times: keep it exactly (as a run
+                # of equal intervals does below), so its operators are reused, not rebuilt
+                h = self._h_last
+            self._h_last = h
             # cumulative step counts at times[i], times[i+1], ... while the step stays the same
             if i + 1 < len(times):
                 gaps = np.diff(tarr[i : i + 4096])
@@ -493,6 +583,7 @@ class NewmarkSolver(ImpactSolver):
         d["z"] = self.z.copy()
         d["zeno"] = self._zeno
         d["dt"] = self.dt
+        d["h_last"] = self._h_last
         return d
 
     def _load_state_dict(self, d):
@@ -500,6 +591,7 @@ class NewmarkSolver(ImpactSolver):
         self.z = np.asarray(d["z"], float).copy()
         self._zeno = int(d["zeno"])
         self.dt = float(d["dt"])
+        self._h_last = float(d["h_last"])
 
     def describe(self) -> str:
         return f"Newmark/{self.system.method} dt = {self.dt:.3g} s, " + super().describe()
