@@ -94,8 +94,10 @@ def build(
     serialize_state: bool = True,
     variable_step: bool = True,
     reproducible: bool = False,
+    script: Path = SCRIPT,
 ) -> Path:
-    """Build the FMU at ``output``; returns its path."""
+    """Build the FMU at ``output``; returns its path.  ``script`` is the pythonfmu slave script
+    (another one only for benchmarks/bench_fmu.py's no-physics floor FMU, packaged the same way)."""
     from pythonfmu.builder import FmuBuilder
 
     if serialize_state and not get_set_state:
@@ -110,7 +112,7 @@ def build(
         shutil.copytree(PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
         _documentation(tmp / "documentation")
         fmu = FmuBuilder.build_FMU(
-            SCRIPT,
+            script,
             dest=tmp / "out",
             project_files=[pkg],
             documentation_folder=tmp / "documentation",

@@ -106,6 +106,11 @@ class DroopStopBlade(Fmi2Slave):
                 self.register_variable(Integer(o.name, variability=V.discrete, **kw))
             else:
                 self.register_variable(Boolean(o.name, variability=V.discrete, **kw))
+        # value reference -> getter, per type, for the get_* fast paths below
+        self._getters = {
+            kind: {vr: var.getter for vr, var in self.vars.items() if isinstance(var, kind)}
+            for kind in (Real, Integer, Boolean, String)
+        }
 
     # ------------------------------------------------------------------ model description
     @staticmethod
@@ -150,6 +155,30 @@ class DroopStopBlade(Fmi2Slave):
             return start if core is None else core.outputs[name]
 
         return getter
+
+    # pythonfmu's get_* check the type of every variable on every call; a master reads all outputs
+    # after every step, so these look the getters up in per-type tables instead.  A value reference
+    # that is not of the type falls back to pythonfmu's own handling (its error message).
+    def get_real(self, vrs):
+        g = self._getters[Real]
+        try:
+            return [float(g[vr]()) for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+
+    def get_integer(self, vrs):
+        g = self._getters[Integer]
+        try:
+            return [int(g[vr]()) for vr in vrs]
+        except KeyError:
+            return super().get_integer(vrs)
+
+    def get_boolean(self, vrs):
+        g = self._getters[Boolean]
+        try:
+            return [bool(g[vr]()) for vr in vrs]
+        except KeyError:
+            return super().get_boolean(vrs)
 
     def _log(self, msg, status=Fmi2Status.ok, category=None):
         if category is None and status == Fmi2Status.ok:

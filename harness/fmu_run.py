@@ -62,8 +62,11 @@ def simulate(
     output: list | None = None,
     logging: bool = True,
     validate: bool = True,
+    model_description=None,
 ) -> FmuRun:
-    """Simulate ``fmu`` with FMPy; never raises for a failing FMU, the failure is in the returned run."""
+    """Simulate ``fmu`` (an .fmu file, or a folder FMPy extracted it to) with FMPy; never raises for a
+    failing FMU, the failure is in the returned run.  ``model_description`` (from
+    ``fmpy.read_model_description``) saves FMPy reading it again on repeated runs."""
     from fmpy import simulate_fmu
 
     if not (np.isfinite(stop_time) and np.isfinite(output_interval) and output_interval > 0 and stop_time > start_time):
@@ -87,6 +90,7 @@ def simulate(
             debug_logging=logging,
             logger=logger if logging else None,
             validate=validate,
+            model_description=model_description,
         )
     except Exception as exc:  # noqa: BLE001 - report, keep the log
         return FmuRun(np.zeros(0, dtype=[("time", float)]), "failed", f"{type(exc).__name__}: {exc}", log)

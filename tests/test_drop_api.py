@@ -58,8 +58,10 @@ def test_events_and_counters(model_blade_model, method):
         # resolved modal dynamics: contacts fall onto the stop, releases rise off it.  (Physical space
         # and swap_off carry the 1e6 penalty mode at omega dt >> 1, where the end-of-sub-step rate of
         # a Newmark step need not have the sign of the gap's crossing.)
+        # (a grazing contact, located where the rate falls through zero inside the stop, has a rate of
+        # round-off size: 1e-12 rad/s is allowed for it)
         for e in r.events:
-            assert (e.hinge_rate < 0) if e.kind == "contact" else (e.hinge_rate >= 0)
+            assert (e.hinge_rate < 1e-12) if e.kind == "contact" else (e.hinge_rate >= 0)
     assert c["steps"] > 0
     if method != "exact":
         assert c["factorizations"] >= 1

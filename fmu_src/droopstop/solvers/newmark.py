@@ -343,13 +343,7 @@ class NewmarkSolver(ImpactSolver):
                 i += 1
                 continue
             t_anchor = self.t
-            n0 = max(1, int(np.ceil((times[i] - t_anchor) / self.dt * (1.0 - 1e-12))))
-            h = (times[i] - t_anchor) / n0
-            if abs(h - self._h_last) <= 1e-9 * h:
-                # the same step as before up to round-off of the times: keep it exactly (as a run
-                # of equal intervals does below), so its operators are reused, not rebuilt
-                h = self._h_last
-            self._h_last = h
+            n0, h = self._plan(times[i])
             # cumulative step counts at times[i], times[i+1], ... while the step stays the same
             if i + 1 < len(times):
                 gaps = np.diff(tarr[i : i + 4096])
@@ -441,9 +435,27 @@ class NewmarkSolver(ImpactSolver):
                     self.t = T
         return self.status_flag == RUNNING, self.message
 
+    def _plan(self, T: float):
+        """(n, h) of the interval [t, T]: n = ceil((T - t)/dt) equal steps h."""
+        n0 = max(1, math.ceil((T - self.t) / self.dt * (1.0 - 1e-12)))
+        h = (T - self.t) / n0
+        if abs(h - self._h_last) <= 1e-9 * h:
+            # the same step as before up to round-off of the times: keep it exactly (as a run of
+            # equal intervals in advance_through does), so its operators are reused, not rebuilt
+            h = self._h_last
+        self._h_last = h
+        return n0, h
+
     def _advance_impl(self, t_target: float):
         if self.loads.active:
             return super()._advance_impl(t_target)  # step by step: the load changes every step
+        if self.status_flag == RUNNING and self.t < t_target:
+            # one communication step without an event (the FMU's common case): the same plan as
+            # advance_through, its block taken in one product
+            n0, h = self._plan(t_target)
+            if 1 < n0 <= 16 and self._fast_block(h, n0):
+                self.t = t_target
+                return True, ""
         _, ok, msg = self.advance_through([t_target], record=False)
         return ok, msg
 
@@ -451,7 +463,9 @@ class NewmarkSolver(ImpactSolver):
     def _step_impl(self, h):
         ph = self.system.phases[self.contact]
         z0, t0 = self.z, self.t
-        z1, fe1 = self._trial(self.contact, z0, t0, h)
+        # a one-off step (the last, shorter step to an output time after an event) is taken
+        # directly rather than building and caching an operator that will not be used again
+        z1, fe1 = self._trial(self.contact, z0, t0, h, cache=h == self._h_last or h == self.dt)
         if not np.all(np.isfinite(z1)):
             return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
         hit = self._first_event(ph, z0, z1, h)

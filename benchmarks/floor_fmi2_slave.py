@@ -1,0 +1,67 @@
+"""The FMI floor of bench_fmu: the DroopStopBlade interface without its physics (benchmark only).
+
+Same variables (names, types, causality, variability) from the tables of :mod:`droopstop.cosim`,
+the same packaging (built by ``build_fmu.build`` with the physics package bundled), the same
+table-driven getters, but initialisation builds nothing and ``do_step`` only advances the clock.
+Run through FMPy exactly like the real FMU, it measures what FMPy and pythonfmu cost for this
+interface: no implementation of the physics behind it can be faster than this plus the physics.
+"""
+
+from __future__ import annotations
+
+from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
+
+from droopstop.cosim import OUTPUTS, PARAMETERS
+
+
+class DroopStopFloor(Fmi2Slave):
+    """No-physics twin of DroopStopBlade (benchmark floor)."""
+
+    author = "droopstop developers"
+    description = "DroopStopBlade's FMI interface without physics: the FMI cost floor of benchmarks/bench_fmu.py"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._values = {p.name: p.default for p in PARAMETERS}
+        self._outputs = {o.name: o.start for o in OUTPUTS}
+        self._t = 0.0
+        C, V, I = Fmi2Causality, Fmi2Variability, Fmi2Initial  # noqa: E741
+        kinds = {float: Real, int: Integer, bool: Boolean, str: String}
+        for p in PARAMETERS:
+            self.register_variable(
+                kinds[p.kind](
+                    p.name,
+                    causality=C.parameter,
+                    variability=V.fixed,
+                    getter=lambda n=p.name: self._values[n],
+                    setter=lambda v, n=p.name: self._values.__setitem__(n, v),
+                )
+            )
+        for o in OUTPUTS:
+            var = V.continuous if o.kind is float else V.discrete
+            self.register_variable(
+                kinds[o.kind](
+                    o.name, causality=C.output, variability=var, initial=I.exact, getter=lambda n=o.name: self._outputs[n]
+                )
+            )
+        self._getters = {
+            kind: {vr: v.getter for vr, v in self.vars.items() if isinstance(v, kind)}
+            for kind in (Real, Integer, Boolean)
+        }
+
+    def get_real(self, vrs):
+        g = self._getters[Real]
+        return [float(g[vr]()) for vr in vrs]
+
+    def get_integer(self, vrs):
+        g = self._getters[Integer]
+        return [int(g[vr]()) for vr in vrs]
+
+    def get_boolean(self, vrs):
+        g = self._getters[Boolean]
+        return [bool(g[vr]()) for vr in vrs]
+
+    def do_step(self, current_time, step_size):
+        self._t = current_time + step_size
+        return True
