@@ -42,7 +42,11 @@ class DroopStopFloor(Fmi2Slave):
             var = V.continuous if o.kind is float else V.discrete
             self.register_variable(
                 kinds[o.kind](
-                    o.name, causality=C.output, variability=var, initial=I.exact, getter=lambda n=o.name: self._outputs[n]
+                    o.name,
+                    causality=C.output,
+                    variability=var,
+                    initial=I.exact,
+                    getter=lambda n=o.name: self._outputs[n],
                 )
             )
         self._getters = {

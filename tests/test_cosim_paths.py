@@ -58,9 +58,7 @@ def test_core_at_1ms_matches_the_library(method, n, max_step):
         params["solver.nModes"] = n
     core, rows = _run_core(params, 300)
     assert core.outputs["droopStop.contacts"] >= 3
-    lib = simulate_drop(
-        model_blade(), 2.6 * DEG, method, n, "modal", t_end=0.3, output_dt=1e-3, dt=max_step or None
-    )
+    lib = simulate_drop(model_blade(), 2.6 * DEG, method, n, "modal", t_end=0.3, output_dt=1e-3, dt=max_step or None)
     ref = np.column_stack([lib.hinge_angle[1:], lib.tip_deflection[1:], lib.strain[1:, 0]])
     if method == "exact":
         assert np.array_equal(rows, ref)
