@@ -8,7 +8,12 @@ RESULTS = Path(__file__).with_name("RESULTS.md")
 
 
 def append_results(text: str) -> Path:
-    """Append ``text`` (a markdown section) to RESULTS.md, creating it with a title if needed."""
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n\n"
-    RESULTS.write_text(old.rstrip() + "\n\n" + text.rstrip() + "\n")
+    """Put ``text`` (a markdown section '## <benchmark> (...)') into RESULTS.md, replacing the earlier
+    section of the same benchmark (the file keeps the latest run of each), creating the file if needed."""
+    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
+    name = text.lstrip().split("\n", 1)[0].split(" (", 1)[0]  # '## bench_fmu'
+    head, *sections = old.split("\n## ")
+    kept = ["## " + s.rstrip() for s in sections if ("## " + s).split("\n", 1)[0].split(" (", 1)[0] != name]
+    parts = [head.rstrip(), *kept, text.strip()]
+    RESULTS.write_text("\n\n".join(parts) + "\n")
     return RESULTS

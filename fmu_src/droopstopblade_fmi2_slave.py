@@ -215,7 +215,7 @@ class DroopStopBlade(Fmi2Slave):
             self._log(f"do_step(t={current_time!r}, h={step_size!r}) refused: {why}", Fmi2Status.discard)
             return False
         try:
-            n_before = self._core.outputs["droopStop.contacts"]
+            n_before = self._core.droop_contacts
             ok, reason = self._core.do_step(current_time, step_size)
         except Exception as exc:  # noqa: BLE001 - an FMU must never raise into its host
             ok, reason = (
@@ -225,7 +225,7 @@ class DroopStopBlade(Fmi2Slave):
         if not ok:
             self._log(reason, Fmi2Status.discard)
             return False
-        if self._core.outputs["droopStop.contacts"] != n_before:
+        if self._core.droop_contacts != n_before:
             self._log(
                 f"droop-stop contact #{self._core.outputs['droopStop.contacts']} at t = "
                 f"{self._core.outputs['droopStop.lastContactTime']:.6g} s"

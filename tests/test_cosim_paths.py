@@ -104,3 +104,13 @@ def test_checkpoint_rollback_then_the_same_steps_are_bit_identical():
     for t, h in master_grid(80)[40:]:
         core.do_step(t, h)
     assert core.outputs == first
+
+
+def test_outputs_are_computed_when_read_and_equal_the_eager_ones():
+    eager, lazy = BladeCoSim.create({}), BladeCoSim.create({})
+    for t, h in master_grid(120):
+        assert eager.do_step(t, h)[0] and lazy.do_step(t, h)[0]
+        _ = eager.outputs["hinge.angle"]
+        assert lazy._outputs is None  # nothing computed for a step whose outputs nobody read
+    assert lazy.outputs == eager.outputs
+    assert lazy.droop_contacts == eager.outputs["droopStop.contacts"] >= 1

@@ -249,6 +249,7 @@ class BladeCoSim:
         clean, warnings = validate_parameters(dict(values or {}))
         self = cls(clean, warnings, float(start_time))
         self._count = (0, 0, -1.0)  # (events seen, droop contacts, time of the last one)
+        self._outputs = None
         self._build()
         return self
 
@@ -309,13 +310,9 @@ class BladeCoSim:
         return True, ""
 
     def _refresh(self):
-        """Outputs at the current point: the library's own output operators on one state
-        (:meth:`ImpactSystem.outputs`, bit-identical to the rows of simulate_drop)."""
-        solver = self.solver
-        x, v, (diss, loss, _work) = solver.point()
-        st = solver.contact
-        y = self.system.outputs(st, x, v)
-        events = solver.events
+        """A new current point: count its contacts now, compute its outputs when first read (a
+        master that reads few outputs, or none on some steps, does not pay for the others)."""
+        events = self.solver.events
         seen, droop_contacts, last = self._count
         if seen > len(events):  # rolled back or restored: count again
             seen, droop_contacts, last = 0, 0, -1.0
@@ -324,9 +321,31 @@ class BladeCoSim:
                 droop_contacts += 1
                 last = e.t
         self._count = (len(events), droop_contacts, last)
+        self._outputs = None
+
+    @property
+    def droop_contacts(self) -> int:
+        """Number of droop-stop contacts so far."""
+        return self._count[1]
+
+    @property
+    def outputs(self) -> dict:
+        """The outputs (FMI names -> Python values, SI) at the current point."""
+        if self._outputs is None:
+            self._outputs = self._compute_outputs()
+        return self._outputs
+
+    def _compute_outputs(self) -> dict:
+        # the library's own output operators on one state (ImpactSystem.outputs), bit-identical to
+        # the rows of simulate_drop
+        solver = self.solver
+        x, v, (diss, loss, _work) = solver.point()
+        st = solver.contact
+        y = self.system.outputs(st, x, v)
+        _, droop_contacts, last = self._count
         strain = y["strain"]
         moment = y["stop_moment"]
-        self.outputs = {
+        return {
             "hinge.angle": y["hinge_angle"],
             "tip.deflection": y["tip_deflection"],
             "tip.velocity": y["tip_velocity"],
@@ -383,6 +402,7 @@ class BladeCoSim:
         try:
             self.solver.set_state(sol)
             self._refresh()
+            self._outputs = self._compute_outputs()  # now, so that a state that does not fit fails here
         except (KeyError, TypeError, ValueError, IndexError) as exc:
             self.solver.set_state(backup)
             self._count = (0, 0, -1.0)
