@@ -7,7 +7,8 @@ Measured side by side, alternating within each repeat so that machine load affec
 (medians reported):
 
 * library: ``simulate_drop`` from the blade preset (it assembles its model);
-* core: ``droopstop.cosim.BladeCoSim`` stepped at 1 ms in a Python loop (the FMU's work without FMI);
+* core: ``droopstop.cosim.BladeCoSim`` stepped at 1 ms in a Python loop, all outputs read after each
+  step (the FMU's work without FMI);
 * FMU: ``fmpy.simulate_fmu`` on the .fmu file with FMPy's defaults (extraction, XML, validation,
   instantiation, 1000 steps, results), and "warm": on a folder extracted once with the model
   description read once and validate=False, as FMPy users do for repeated runs;
@@ -94,11 +95,13 @@ def main(argv=None) -> int:
                 raise RuntimeError(f"{kind} {how} run failed: {r.message}")
 
         def core_run(start=start):
+            # every output read after every step, as FMPy does (the core computes them when read)
             core = BladeCoSim.create(start)
             for k in range(1000):
                 ok, why = core.do_step(k * 1e-3, (k + 1) * 1e-3 - k * 1e-3)
                 if not ok:
                     raise RuntimeError(why)
+                _ = core.outputs
 
         def lib_run(method=method, n=n):
             r = simulate_drop(model_blade(), 2.6 * DEG, method, n, "modal", t_end=1.0, output_dt=1e-3)

@@ -159,26 +159,21 @@ class DroopStopBlade(Fmi2Slave):
     # pythonfmu's get_* check the type of every variable on every call; a master reads all outputs
     # after every step, so these look the getters up in per-type tables instead.  A value reference
     # that is not of the type falls back to pythonfmu's own handling (its error message).
-    def get_real(self, vrs):
-        g = self._getters[Real]
+    def _table_get(self, kind, convert, vrs, fallback):
+        getters = self._getters[kind]
         try:
-            return [float(g[vr]()) for vr in vrs]
+            return [convert(getters[vr]()) for vr in vrs]
         except KeyError:
-            return super().get_real(vrs)
+            return fallback(vrs)
+
+    def get_real(self, vrs):
+        return self._table_get(Real, float, vrs, super().get_real)
 
     def get_integer(self, vrs):
-        g = self._getters[Integer]
-        try:
-            return [int(g[vr]()) for vr in vrs]
-        except KeyError:
-            return super().get_integer(vrs)
+        return self._table_get(Integer, int, vrs, super().get_integer)
 
     def get_boolean(self, vrs):
-        g = self._getters[Boolean]
-        try:
-            return [bool(g[vr]()) for vr in vrs]
-        except KeyError:
-            return super().get_boolean(vrs)
+        return self._table_get(Boolean, bool, vrs, super().get_boolean)
 
     def _log(self, msg, status=Fmi2Status.ok, category=None):
         if category is None and status == Fmi2Status.ok:

@@ -38,6 +38,26 @@ ZENO_LIMIT = 200  # consecutive events closer than 1e-9 dt -> failure (contact c
 BLOCK = 64  # steps advanced at once through precomputed powers A^k when no event is near
 
 
+class _LRU(OrderedDict):
+    """A small least-recently-used cache of step operators."""
+
+    def __init__(self, size: int):
+        super().__init__()
+        self.size = size
+
+    def hit(self, key):
+        value = self.get(key)
+        if value is not None:
+            self.move_to_end(key)
+        return value
+
+    def put(self, key, value):
+        self[key] = value
+        if len(self) > self.size:
+            self.popitem(last=False)
+        return value
+
+
 class NewmarkSolver(ImpactSolver):
     """Newmark integration of any non-exact method of :class:`~droopstop.dynamics.ImpactSystem`."""
 
@@ -47,9 +67,9 @@ class NewmarkSolver(ImpactSolver):
     def _init_state(self, w0, v0, status0):
         if self.dt is None:
             self.dt = self.system.thesis_dt()
-        self._ops: OrderedDict = OrderedDict()
-        self._pows: OrderedDict = OrderedDict()
-        self._fast: OrderedDict = OrderedDict()
+        self._ops = _LRU(self._cache_size)  # (status, h) -> one-step operator
+        self._pows = _LRU(4)  # (status, h) -> powers A^1..A^k
+        self._fast = _LRU(4)  # (status, h, m) -> stacked operator of an m-step block
         self._h_last = 0.0  # step of the last planned interval [s]
         x, v = self.system.project_physical(status0, w0, v0)
         self._set_xv(status0, x, v)
@@ -73,10 +93,8 @@ class NewmarkSolver(ImpactSolver):
 
     def _operator(self, status: int, h: float, cache: bool = True):
         """(A (3n,3n), B (3n,n), c (3n,)) of one Newmark step of size h in ``status``."""
-        key = (status, h)
-        op = self._ops.get(key)
+        op = self._ops.hit((status, h))
         if op is not None:
-            self._ops.move_to_end(key)
             return op
         ph = self.system.phases[status]
         n = ph.n
@@ -111,11 +129,7 @@ class NewmarkSolver(ImpactSolver):
         A[:n, 2 * n :] = 0.25 * h * h * (eye + G_a)
         B = np.vstack([0.25 * h * h * Kinv, 0.5 * h * Kinv, Kinv])
         op = (A, B, B @ ph.f)
-        if cache:
-            self._ops[key] = op
-            if len(self._ops) > self._cache_size:
-                self._ops.popitem(last=False)
-        return op
+        return self._ops.put((status, h), op) if cache else op
 
     def _trial(self, status, z0, t0, h, cache=True):
         """Newmark step of size h from z0: the cached operator for regular steps, the direct formula
@@ -156,18 +170,12 @@ class NewmarkSolver(ImpactSolver):
     def _powers(self, status: int, h: float, m: int):
         """Stacked A^1..A^m ((m*3n, 3n), built lazily up to BLOCK) and the particular parts (m, 3n)
         of m constant-load steps of size h."""
-        key = (status, h)
-        pw = self._pows.get(key)
+        pw = self._pows.hit((status, h))
         if pw is None:
             A, _, c = self._operator(status, h)
             size = A.shape[0]
-            pw = [np.empty((BLOCK, size, size)), np.empty((BLOCK, size)), 1, A, c]
+            pw = self._pows.put((status, h), [np.empty((BLOCK, size, size)), np.empty((BLOCK, size)), 1, A, c])
             pw[0][0], pw[1][0] = A, c
-            self._pows[key] = pw
-            if len(self._pows) > 4:
-                self._pows.popitem(last=False)
-        else:
-            self._pows.move_to_end(key)
         P, S, built, A, c = pw
         for k in range(built, m):
             P[k] = A @ P[k - 1]
@@ -185,10 +193,8 @@ class NewmarkSolver(ImpactSolver):
         steps k = 1..m, with C = L L^T and vbar_k = (v_{k-1} + v_k)/2 the step's mean velocity, so
         that the dissipation of the block h sum_k vbar_k^T C vbar_k is u . u (n_u rows); then z_m.
         """
-        key = (status, h, m)
-        op = self._fast.get(key)
+        op = self._fast.hit((status, h, m))
         if op is not None:
-            self._fast.move_to_end(key)
             return op
         ph = self.system.phases[status]
         n = ph.n
@@ -217,10 +223,7 @@ class NewmarkSolver(ImpactSolver):
         rows.append(Pk[-1])
         offs.append(Sk[-1])
         op = (np.ascontiguousarray(np.vstack(rows)), np.concatenate(offs), len(ph.events), n_u)
-        self._fast[key] = op
-        if len(self._fast) > 4:
-            self._fast.popitem(last=False)
-        return op
+        return self._fast.put((status, h, m), op)
 
     @staticmethod
     def _first_hit(ev, G, D, gp, dp, h, j) -> int:
