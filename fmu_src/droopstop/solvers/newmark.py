@@ -283,8 +283,6 @@ class NewmarkSolver(ImpactSolver):
         ``keep`` (optional list of step indices 1..m) collects snapshots after those steps as
         (index, x, v, dissipated) tuples in ``self._kept``.
         """
-        if not keep and m <= 16 and self._fast_block(h, m):
-            return m  # the common case of a communication step (the FMU): one product
         ph = self.system.phases[self.contact]
         n = ph.n
         P, S = self._powers(self.contact, h, m)
