@@ -138,3 +138,30 @@ def test_long_drops_never_pass_through_the_stop_or_gain_energy(model_blade_model
         assert r.tip_deflection.min() > -0.2 * model_blade_model.blade.length
         scale = r.meta["initial_energy"] - r.meta["rest_energy"]
         assert min(e.energy_jump for e in r.events) > -1e-12 * scale
+
+
+@pytest.mark.parametrize("rigid", [True, False])
+def test_modal_solution_one_form_equals_the_per_kind_forms(rigid):
+    """The one-form evaluation of the usual mode set (underdamped, or rigid and undamped) against the
+    per-kind closed forms it short-cuts, values, rates and integrals, over many periods."""
+    from droopstop.solvers.exact import ModalSolution
+
+    rng = np.random.default_rng(3)
+    omega = np.array([0.0 if rigid else 1.5, 3.0, 40.0, 700.0, 2500.0])
+    c = np.array([0.0, 0.3, 2.0, 30.0, 0.0])  # zeta < 1 for every elastic mode
+    q0, v0, f0, f1 = (rng.normal(size=5) for _ in range(4))
+    sol = ModalSolution(q0, v0, f0, f1, omega, c)
+    assert sol.simple and sol._cubic == rigid
+    s = np.concatenate([[0.0], np.sort(rng.uniform(0, 2.0, 200))]).reshape(-1, 1)
+    fast, slow = sol._simple(s, True), sol._general(s, True)
+    for a, b in zip(fast, slow):
+        assert np.allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+    # and it solves the ODE: q'' + c q' + omega^2 q = f0 + f1 s (q'' by central differences of q')
+    h = 1e-6
+    sp = np.array([0.3, 0.7, 1.1])
+    _, qd_p = sol(sp + h)
+    _, qd_m = sol(sp - h)
+    q, qd = sol(sp)
+    qdd = (qd_p - qd_m) / (2 * h)
+    resid = qdd + c * qd + omega**2 * q - (f0 + f1 * sp[:, None])
+    assert np.abs(resid).max() < 1e-5 * max(1.0, np.abs(omega**2 * q).max())

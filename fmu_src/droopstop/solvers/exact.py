@@ -87,10 +87,56 @@ class ModalSolution:
         self.rd = (k, q0[i], v0[i], p0, f1[i])
         m4[i] = np.abs(k) ** 3 * np.abs(v0[i] - p0)
         self.m4 = m4
+        # the usual set (every mode underdamped, or rigid and undamped, as with the measured modal
+        # damping) in one form per mode, evaluated with a third of the array operations:
+        #   q = p0 + p1 s + p2 s^2 + p3 s^3 + e^(-sig s) (A cos(wd s) + B sin(wd s))
+        self.simple = len(self.i_crit) == len(self.i_over) == len(self.i_rd) == 0
+        if self.simple:
+            P = np.zeros((4, self.m))
+            S, W, A, B = (np.zeros(self.m) for _ in range(4))
+            i = self.i_und
+            P[0, i], P[1, i] = a_[i], b[i]
+            S[i], W[i], A[i], B[i] = self.und
+            i = self.i_rf
+            P[:, i] = q0[i], v0[i], f0[i] / 2, f1[i] / 6
+            self._poly = P
+            self._cubic = bool(np.any(P[2:] != 0))  # rigid modes present
+            # e^(-sig s) (A cos + B sin) = Re((A - iB) e^(lam s)), lam = -sig + i wd; its rate likewise
+            self._lam = -S + 1j * W
+            self._amp = (A - 1j * B, (-S * A + W * B) - 1j * (-S * B - W * A))
+            self._u0 = (A, -S * A + W * B)  # u(0), u'(0)
+            self._inv_w2 = np.where(pos, 1.0 / wp**2, 0.0)
 
     def __call__(self, s, integral: bool = False):
         """q, q' (and the integral of q from 0 when ``integral``) at times ``s`` (k,) -> arrays (k, m)."""
         s = np.asarray(s, float).reshape(-1, 1)
+        if self.simple:
+            return self._simple(s, integral)
+        return self._general(s, integral)
+
+    def _simple(self, s, integral):
+        # few array operations on (k, m): at one evaluation per output, numpy's per-call cost rules
+        p0, p1, p2, p3 = self._poly
+        z = np.exp(self._lam * s)
+        u = (self._amp[0] * z).real
+        ud = (self._amp[1] * z).real
+        if self._cubic:
+            q = p0 + s * (p1 + s * (p2 + s * p3)) + u
+            qd = p1 + s * (2 * p2 + s * (3 * p3)) + ud
+        else:
+            q = p0 + s * p1 + u
+            qd = p1 + ud
+        if not integral:
+            return q, qd
+        # int u ds = -(u' + c u)/omega^2 between 0 and s (from the homogeneous ODE; u = 0 if omega = 0)
+        c = self.c
+        u0, ud0 = self._u0
+        iu = -((ud + c * u) - (ud0 + c * u0)) * self._inv_w2
+        if self._cubic:
+            return q, qd, s * (p0 + s * (p1 / 2 + s * (p2 / 3 + s * (p3 / 4)))) + iu
+        return q, qd, s * (p0 + s * (p1 / 2)) + iu
+
+    def _general(self, s, integral):
         nk = s.shape[0]
         q = np.empty((nk, self.m))
         qd = np.empty((nk, self.m))
@@ -228,10 +274,17 @@ class ExactModalSolver(ImpactSolver):
         return g
 
     def _spacing(self, ev) -> float:
-        ph = self.system.phases[self.contact]
-        active = np.abs(ev.row) > 1e-12 * max(np.abs(ev.row).max(), 1e-300)
-        wmax = float(ph.omega[active].max()) if np.any(active) else 0.0
-        return 1e-3 if wmax <= 0 else min(1e-3, 0.25 / wmax)
+        """Sample spacing of the event search: 1/(4 omega_max) of the modes in the gap, <= 1 ms.
+        A property of the phase and the event, computed once (it is asked for at every step)."""
+        cache = self.__dict__.setdefault("_spacings", {})
+        key = (self.contact, id(ev))
+        d = cache.get(key)
+        if d is None:
+            ph = self.system.phases[self.contact]
+            active = np.abs(ev.row) > 1e-12 * max(np.abs(ev.row).max(), 1e-300)
+            wmax = float(ph.omega[active].max()) if np.any(active) else 0.0
+            d = cache[key] = 1e-3 if wmax <= 0 else min(1e-3, 0.25 / wmax)
+        return d
 
     def _fired(self, ev, g0, g1) -> bool:
         return (g0 > 0 >= g1) if ev.falling else (g0 <= 0 < g1)
