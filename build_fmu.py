@@ -5,8 +5,7 @@
 
 The physics package ``fmu_src/droopstop`` is bundled as project files.  After pythonfmu builds the
 archive it is re-zipped with sorted entries and ``extra/`` added (the readme and the reference result
-CSV, as the Modelica Reference-FMUs ship them) and checked-hash bytecode of the bundled sources (so
-that a host's first instantiation does not compile them); the GUID is derived from the version and variable
+CSV, as the Modelica Reference-FMUs ship them); the GUID is derived from the version and variable
 names, so two builds differ only in timestamps (``--reproducible`` pins those too).
 ``--reference`` regenerates ``fmu_src/DroopStopBlade_ref.csv`` from the co-simulation core first.
 """
@@ -15,11 +14,8 @@ from __future__ import annotations
 
 import argparse
 import html
-import importlib.util
-import os
 import re
 import shutil
-import subprocess
 import sys
 import tempfile
 import zipfile
@@ -73,39 +69,10 @@ def _documentation(folder: Path) -> None:
     )
 
 
-def _bytecode(items: dict) -> dict:
-    """Checked-hash .pyc files of the building interpreter for every .py under resources/.
-
-    A host's embedded Python then loads the bundled modules without compiling them at every new
-    extraction of the FMU (its first instantiation in a fresh process; measured ~35 ms).
-    Checked-hash pycs carry the hash of their source, not a timestamp (zip extraction does not keep
-    mtimes), so an edited source is recompiled and other Python versions ignore them.  They are
-    compiled in a child process with PYTHONHASHSEED=0 so that set constants marshal in one order
-    and the build stays reproducible.
-    """
-    with tempfile.TemporaryDirectory() as tmp:
-        sources = [name for name in items if name.startswith("resources/") and name.endswith(".py")]
-        for name in sources:
-            src = Path(tmp) / name
-            src.parent.mkdir(parents=True, exist_ok=True)
-            src.write_bytes(items[name])
-        env = dict(os.environ, PYTHONHASHSEED="0")
-        cmd = [sys.executable, "-m", "compileall", "-q", "--invalidation-mode", "checked-hash", "-s", tmp, tmp]
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise OSError(f"compiling the bundled sources failed: {proc.stdout}{proc.stderr}")
-        out = {}
-        for name in sources:
-            cfile = Path(importlib.util.cache_from_source(str(Path(tmp) / name)))
-            out[cfile.relative_to(tmp).as_posix()] = cfile.read_bytes()
-    return out
-
-
 def _rezip(fmu: Path, extra: dict, reproducible: bool) -> None:
     with zipfile.ZipFile(fmu) as zi:
         items = {i.filename: zi.read(i) for i in zi.infolist() if "__pycache__" not in i.filename}
         dates = {i.filename: i.date_time for i in zi.infolist()}
-    items.update(_bytecode(items))
     if reproducible:
         md = items["modelDescription.xml"].decode("utf-8")
         md = re.sub(r'generationDateAndTime="[^"]*"', 'generationDateAndTime="2000-01-01T00:00:00Z"', md, count=1)

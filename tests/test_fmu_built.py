@@ -62,25 +62,7 @@ def test_model_description_metadata(fmu_path):
         names = set(z.namelist())
     assert {"documentation/index.html", "documentation/README.md", "extra/DroopStopBlade_ref.csv"} <= names
     assert "resources/droopstop/cosim.py" in names and "resources/droopstopblade_fmi2_slave.py" in names
-
-
-def test_bundled_sources_come_with_checked_hash_bytecode(fmu_path):
-    """Every .py under resources/ has a .pyc of the building interpreter that checks its source's
-    hash (flags 0b11), so a host loads it without compiling and recompiles an edited source."""
-    import importlib.util
-
-    with zipfile.ZipFile(fmu_path) as z:
-        names = z.namelist()
-        sources = [n for n in names if n.startswith("resources/") and n.endswith(".py")]
-        pycs = [n for n in names if n.endswith(".pyc")]
-        assert len(sources) > 20 and len(pycs) == len(sources)
-        for src in sources:
-            folder, base = src.rsplit("/", 1)
-            pyc = f"{folder}/__pycache__/{base[:-3]}.{sys.implementation.cache_tag}.pyc"
-            data = z.read(pyc)
-            assert data[:4] == importlib.util.MAGIC_NUMBER, pyc
-            assert int.from_bytes(data[4:8], "little") == 0b11, pyc
-            assert data[8:16] == importlib.util.source_hash(z.read(src)), pyc
+    assert not any("__pycache__" in n for n in names)
 
 
 def test_build_is_deterministic_apart_from_timestamps(fmu_path, tmp_path):
@@ -99,12 +81,11 @@ def test_build_is_deterministic_apart_from_timestamps(fmu_path, tmp_path):
                 x, y = (re.sub(rb'generationDateAndTime="[^"]*"', b"", s) for s in (x, y))
             assert x == y, name
     repro = [tmp_path / f"r{k}.fmu" for k in (1, 2)]
-    for seed, r in zip(("1", "2"), repro):  # different string hashing: the bytecode must not depend on it
+    for r in repro:
         subprocess.run(
             [sys.executable, str(ROOT / "build_fmu.py"), "-o", str(r), "--reproducible"],
             check=True,
             capture_output=True,
-            env=dict(os.environ, PYTHONHASHSEED=seed),
         )
     assert repro[0].read_bytes() == repro[1].read_bytes()
 
