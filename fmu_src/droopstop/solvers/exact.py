@@ -206,6 +206,7 @@ class ExactModalSolver(ImpactSolver):
             raise ValueError(
                 "the exact method needs piecewise-linear loads: pass a table (times, values), not a callable"
             )
+        self._spacings = {}  # (status, id(event)) -> search spacing [s]
         x, v = self.system.project_physical(status0, w0, v0)
         self._start_phase(status0, self.t, x, v)
 
@@ -276,7 +277,7 @@ class ExactModalSolver(ImpactSolver):
     def _spacing(self, ev) -> float:
         """Sample spacing of the event search: 1/(4 omega_max) of the modes in the gap, <= 1 ms.
         A property of the phase and the event, computed once (it is asked for at every step)."""
-        cache = self.__dict__.setdefault("_spacings", {})
+        cache = self._spacings
         key = (self.contact, id(ev))
         d = cache.get(key)
         if d is None:
