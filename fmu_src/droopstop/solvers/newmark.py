@@ -452,9 +452,12 @@ class NewmarkSolver(ImpactSolver):
             return super()._advance_impl(t_target)  # step by step: the load changes every step
         if self.status_flag == RUNNING and self.t < t_target:
             # one communication step without an event (the FMU's common case): the same plan as
-            # advance_through, its block taken in one product
+            # advance_through, its block taken in one product.  Its operator is built only for a
+            # step that repeats (a master varying its step every time would pay for it in vain)
+            prev = self._h_last
             n0, h = self._plan(t_target)
-            if 1 < n0 <= 16 and self._fast_block(h, n0):
+            fast = 1 < n0 <= 16 and (h == prev or (self.contact, h, n0) in self._fast)
+            if fast and self._fast_block(h, n0):
                 self.t = t_target
                 return True, ""
         _, ok, msg = self.advance_through([t_target], record=False)
