@@ -109,7 +109,7 @@ class DroopStopBlade(Fmi2Slave):
         # value reference -> getter, per type, for the get_* fast paths below
         self._getters = {
             kind: {vr: var.getter for vr, var in self.vars.items() if isinstance(var, kind)}
-            for kind in (Real, Integer, Boolean, String)
+            for kind in (Real, Integer, Boolean)
         }
 
     # ------------------------------------------------------------------ model description
