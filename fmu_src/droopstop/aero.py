@@ -94,17 +94,25 @@ class Airfoil:
 
     def separation(self, s_abs):
         """Blend weight of separated flow (0 attached, 1 separated) for |sin alpha|."""
-        lo, hi = math.sin(self.stall_angle), math.sin(self.stall_angle + self.stall_width)
+        lo, hi = self.sin_stall, math.sin(self.stall_angle + self.stall_width)
         u = np.clip((s_abs - lo) / (hi - lo), 0.0, 1.0)
         return u * u * (3.0 - 2.0 * u)
 
+    def polar(self, s, c):
+        """(C_L, C_D) from s = sin(alpha) and c = cos(alpha) (arrays or scalars): the one place the
+        polar is written.  Where no |s| exceeds sin(alpha_s) the flow is attached everywhere and
+        the blend is skipped (the same numbers: the blend weight is then exactly 0)."""
+        sc, ss = s * c, s * s
+        if float(np.max(np.abs(s))) <= self.sin_stall:
+            return self.lift_slope * sc, self.cd0 + self.drag_rise * ss
+        sep = self.separation(np.abs(s))
+        cl = ((1.0 - sep) * self.lift_slope + sep * self.plate_normal) * sc
+        cd = self.cd0 + ((1.0 - sep) * self.drag_rise + sep * self.plate_normal) * ss
+        return cl, cd
+
     def coefficients(self, alpha):
         """(C_L, C_D) at ``alpha`` [rad] (array or scalar)."""
-        s, c = np.sin(alpha), np.cos(alpha)
-        sep = self.separation(np.abs(s))
-        cl = (1.0 - sep) * self.lift_slope * s * c + sep * self.plate_normal * s * c
-        cd = self.cd0 + ((1.0 - sep) * self.drag_rise + sep * self.plate_normal) * s * s
-        return cl, cd
+        return self.polar(np.sin(alpha), np.cos(alpha))
 
 
 #: NACA 0012-like section: lift slope 5.73 /rad, stall near 12 deg (a documented default, not from
@@ -194,7 +202,7 @@ class BladeAero:
         :meth:`section_loads`, same result to round-off).  Written for speed (it runs once per
         communication step): alpha = theta + phi through the angle-addition formulas with
         cos(phi) = U_T / U and sin(phi) = U_P / U, and the attached-flow polar alone when no station
-        is near stall."""
+        is near stall (:meth:`Airfoil.polar`)."""
         cps, sps = math.cos(psi), math.sin(psi)
         vx, vy = wind
         ut = omega * self.radii + (vx * sps - vy * cps)
@@ -214,14 +222,6 @@ class BladeAero:
             st, ct = np.sin(th), np.cos(th)
         sa = st * cphi + ct * sphi
         ca = ct * cphi - st * sphi
-        foil = self.airfoil
-        sc, ss = sa * ca, sa * sa
-        if float(np.abs(sa).max()) <= foil.sin_stall:
-            cl = foil.lift_slope * sc
-            cd = foil.cd0 + foil.drag_rise * ss
-        else:
-            sep = foil.separation(np.abs(sa))
-            cl = ((1.0 - sep) * foil.lift_slope + sep * foil.plate_normal) * sc
-            cd = foil.cd0 + ((1.0 - sep) * foil.drag_rise + sep * foil.plate_normal) * ss
+        cl, cd = self.airfoil.polar(sa, ca)
         # F_z' = 1/2 rho c U^2 (C_L cos(phi) + C_D sin(phi))
         return self.ST_dr @ (self.q_factor * u2 * (cl * cphi + cd * sphi))
