@@ -64,24 +64,7 @@ def run_job(job: str, timeout: float = 600, **args) -> dict:
 
 
 # ---------------------------------------------------------------------------- BLAS kernels
-def openblas_core() -> str:
-    """The OpenBLAS kernel set numpy/scipy picked for this CPU ('' when not OpenBLAS)."""
-    import ctypes
-    import glob
-
-    import scipy
-
-    for lib in sorted(glob.glob(os.path.join(os.path.dirname(scipy.__file__) + ".libs", "*openblas*"))):
-        try:
-            dll = ctypes.CDLL(lib)
-        except OSError:
-            continue
-        for fn in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename", "openblas_get_corename"):
-            f = getattr(dll, fn, None)
-            if f is not None:
-                f.restype = ctypes.c_char_p
-                return f().decode()
-    return ""
+from droopstop.diagnostics import openblas_core  # noqa: E402,F401 - used by tests and the report header
 
 
 def pytest_report_header(config):
