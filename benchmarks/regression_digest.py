@@ -29,8 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu_src"))
 from droopstop.build import build_unit  # noqa: E402
 from droopstop.diagnostics import environment  # noqa: E402
 from droopstop.drop import simulate_drop  # noqa: E402
-from droopstop.model import BladeModel  # noqa: E402
 from droopstop.modal import rotating_frequencies  # noqa: E402
+from droopstop.model import BladeModel  # noqa: E402
 from droopstop.presets import get_preset, model_blade, rotor_defaults  # noqa: E402
 from droopstop.rotor import RotorInputs, RotorRun, StopSchedule  # noqa: E402
 from droopstop.units import DEG  # noqa: E402
@@ -68,9 +68,8 @@ def drop_cases(alias: dict) -> dict:
     model = BladeModel(model_blade(), 24)
     out = {}
     for angle, method, n, dt in DROPS:
-        r = simulate_drop(
-            model.blade, angle * DEG, alias.get(method, method), n, "modal", t_end=0.3, output_dt=5e-4, dt=dt, model=model
-        )
+        name = alias.get(method, method)
+        r = simulate_drop(model.blade, angle * DEG, name, n, "modal", t_end=0.3, output_dt=5e-4, dt=dt, model=model)
         arr = r.to_structured()
         out[f"drop/{angle}/{method}/{n}"] = _digest(*[arr[name] for name in arr.dtype.names], events=r.events)
     return out
@@ -81,9 +80,9 @@ def rotor_cases(alias: dict) -> dict:
     nr = rotor_defaults("h46_blade")["nominal_speed"]
     out = {}
     for method, n, dt in ROTOR:
-        unit = build_unit(
-            blade, method=alias.get(method, method), n_modes=n, initial="rest", flap_stop=True, aero=dict(chord=0.4635), dt=dt
-        )
+        name = alias.get(method, method)
+        aero = dict(chord=0.4635)
+        unit = build_unit(blade, method=name, n_modes=n, initial="rest", flap_stop=True, aero=aero, dt=dt)
         h = RotorRun(unit, nr).history(
             3.0, 5e-3, lambda t: RotorInputs(0.30 * nr * t / 3.0, (math.radians(3.0), 0, 0), (40 * KT, 0.0))
         )

@@ -20,16 +20,16 @@ import numpy as np
 
 from .aero import Airfoil, BladeAero
 from .blade import Blade
-from .dynamics import DROOP, FREE, METHODS, ImpactSystem
+from .dynamics import DROOP, FREE, ImpactSystem
+from .methods import METHODS, get_method
 from .model import BladeModel
 from .solvers.base import ImpactSolver
-from .solvers.exact import ExactModalSolver
-from .solvers.newmark import NewmarkSolver
 
 __all__ = ["Unit", "build_unit", "make_solver", "initial_state", "GAUGES_X_OVER_L", "DEFAULT_MODES", "INITIAL_MODES"]
 
 GAUGES_X_OVER_L = (0.20, 0.30, 0.40)
-DEFAULT_MODES = {"physical": None, "swap_off": 6, "swap_on": 4, "swap_on_incorrect": 4, "exact": 4}
+#: default modes per condition of each registered method (a snapshot of the registry at import)
+DEFAULT_MODES = {name: cls.default_modes for name, cls in METHODS.items()}
 INITIAL_MODES = ("drop", "rest")
 
 
@@ -40,9 +40,8 @@ def initial_state(model: BladeModel, beta0: float):
 
 
 def make_solver(system: ImpactSystem, w0, v0, status0=FREE, t0=0.0, dt=None, loads=None) -> ImpactSolver:
-    """The solver of ``system.method`` (Newmark for the four time-stepping methods, exact otherwise)."""
-    cls = ExactModalSolver if system.method == "exact" else NewmarkSolver
-    return cls(system, w0, v0, status0, t0, dt, loads)
+    """The solver of the system's method (its class attribute ``solver``)."""
+    return system.scheme.solver(system, w0, v0, status0, t0, dt, loads)
 
 
 @dataclass
@@ -101,8 +100,9 @@ def build_unit(
     """
     if not isinstance(blade, Blade):
         raise ValueError(f"blade must be a Blade, got {type(blade).__name__}")
-    if method not in METHODS:
+    if not (isinstance(method, str) and method in METHODS):
         raise ValueError(f"method = {method!r} is not allowed; allowed: {', '.join(METHODS)}")
+    scheme = get_method(method)
     if initial not in INITIAL_MODES:
         raise ValueError(f"initial = {initial!r} is not allowed; allowed: {', '.join(INITIAL_MODES)}")
     t0 = _finite("t0", t0, " s")
@@ -135,7 +135,7 @@ def build_unit(
         model = BladeModel(blade, n_elements)
     elif model.blade is not blade:
         raise ValueError("model must be a BladeModel of the given blade")
-    nm = DEFAULT_MODES[method] if n_modes is None else n_modes
+    nm = scheme.default_modes if n_modes is None else n_modes
     if nm is not None and (isinstance(nm, bool) or int(nm) != nm or not 1 <= nm <= model.n_dof):
         raise ValueError(
             f"n_modes = {n_modes!r} is out of range; allowed [1, {model.n_dof}] (the DOFs of "

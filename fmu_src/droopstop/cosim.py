@@ -30,7 +30,8 @@ import numpy as np
 
 from . import __version__
 from .build import INITIAL_MODES, build_unit
-from .dynamics import DROOP, FLAP, METHODS, ImpactSystem
+from .dynamics import DROOP, FLAP, ImpactSystem
+from .methods import METHODS, get_method
 from .presets import PRESETS, get_preset, rotor_defaults
 from .rotor import RotorInputs, RotorRun, StopSchedule
 from .units import DEG
@@ -167,7 +168,7 @@ PARAMETERS = (
         str,
         "swap_on",
         description="integration method (swap_on_incorrect is the wrong historical method, kept for comparison)",
-        allowed=METHODS,
+        allowed=tuple(METHODS),
     ),
     ParamSpec(
         "solver.nModes", int, 4, "1", "modes per condition of the modal methods (ignored by physical)", lo=1, hi=400
@@ -406,32 +407,18 @@ OUTPUTS = (
 )
 
 
-#: Bounds of the work of one communication step (:func:`work_limit_for`).  Costs measured on
-#: this project's 2-core machine while it ran other jobs (benchmarks/bench_limits.py; idle it is
-#: 2-8x faster): a Newmark internal step costs about BLOCK_COST_S + FLOP_COST_S (3 n)^2 seconds
-#: for n coordinates when taken in a block (3 us for n = 4, 55-65 us for n = 49) and
-#: SINGLE_COST_S + FLOP_COST_S (3 n)^2 when taken singly near an event (80-135 us); a sample of
-#: the exact method's event search SAMPLE_COST_S + SAMPLE_COST_MODE_S m for m modes (2.5 us for
-#: m = 4, 48 us for m = 201).  The planned work of one call is kept under WORK_BUDGET_S; events
-#: may add half as much again before the call fails and is rolled back.
+#: Budget of the planned work of one communication step [s] (:func:`work_limit_for`); events may
+#: add half as much again before the call fails and is rolled back.  Each solver class converts it
+#: into its own work units with costs measured on this project's 2-core machine
+#: (``work_limit_for`` of :class:`~droopstop.solvers.newmark.NewmarkSolver` and
+#: :class:`~droopstop.solvers.exact.ExactModalSolver`; benchmarks/bench_limits.py).
 WORK_BUDGET_S = 2.0
-BLOCK_COST_S = 3.0e-6
-SINGLE_COST_S = 1.0e-4
-FLOP_COST_S = 2.5e-9
-SAMPLE_COST_S = 2.0e-6
-SAMPLE_COST_MODE_S = 2.5e-7
 
 
 def work_limit_for(system: ImpactSystem) -> tuple[int, int]:
     """(work limit, single-step weight) of one communication step for ``system`` (see
-    :class:`~droopstop.solvers.base.ImpactSolver`): block-step equivalents for the Newmark
-    methods, event-search samples for the exact method."""
-    n = max(ph.n for ph in system.phases.values())
-    if system.method == "exact":
-        return max(1000, int(WORK_BUDGET_S / (SAMPLE_COST_S + SAMPLE_COST_MODE_S * n))), 1
-    flops = FLOP_COST_S * (3 * n) ** 2
-    block, single = BLOCK_COST_S + flops, SINGLE_COST_S + flops
-    return max(100, int(WORK_BUDGET_S / block)), max(1, math.ceil(single / block))
+    :class:`~droopstop.solvers.base.ImpactSolver`), from the method's solver class."""
+    return system.scheme.solver.work_limit_for(system, WORK_BUDGET_S)
 
 
 def validate_parameters(values: dict) -> tuple[dict, list]:
@@ -537,9 +524,10 @@ class BladeCoSim:
         rotor = rotor_defaults(p["blade.preset"])
         self.nominal_speed = p["rotor.nominalSpeed"] or rotor["nominal_speed"]
         method = p["solver.method"]
+        scheme = get_method(method)
         try:
             n_dof = 2 * p["blade.nElements"] + 1  # two per node and the hinge's second slope, root clamped
-            if method != "physical" and p["solver.nModes"] > n_dof:
+            if scheme.modal and p["solver.nModes"] > n_dof:
                 raise ValueError(
                     f"solver.nModes = {p['solver.nModes']} is out of range; allowed [1, {n_dof}] "
                     f"(the DOFs of {p['blade.nElements']} elements)"
@@ -556,11 +544,11 @@ class BladeCoSim:
                 )
             # solver.maxStep > 0 replaces the thesis rule (which for physical space is ~3e-8 s because
             # of the penalty stop mode); the event-driven exact method has no step
-            dt = p["solver.maxStep"] if p["solver.maxStep"] > 0 and method != "exact" else None
+            dt = p["solver.maxStep"] if p["solver.maxStep"] > 0 and scheme.time_step else None
             unit = build_unit(
                 self.blade,
                 method=method,
-                n_modes=None if method == "physical" else p["solver.nModes"],
+                n_modes=p["solver.nModes"] if scheme.modal else None,
                 damping=p["damping.model"],
                 n_elements=p["blade.nElements"],
                 gauges_x_over_L=[p[f"gauge[{k}].xOverL"] for k in (1, 2, 3)],
@@ -629,11 +617,13 @@ class BladeCoSim:
                 f"input rotor.speed = {omega!r} rad/s is out of range; allowed [0, {2.0 * self.nominal_speed:.6g}] "
                 f"rad/s (twice the nominal speed rotor.nominalSpeed = {self.nominal_speed:.6g} rad/s)"
             )
-        if self.params["solver.method"] == "exact" and (omega != 0.0 or self.aero is not None):
+        scheme = self.system.scheme
+        if (omega != 0.0 and not scheme.rotation) or (self.aero is not None and not scheme.aerodynamics):
+            ok = [(c.preference, n) for n, c in METHODS.items() if c.rotation and c.aerodynamics and c.preference < 9]
+            able = [n for _, n in sorted(ok)]
             return (
-                f"solver.method = 'exact' has closed forms for the non-rotating modal phases without aerodynamics "
-                f"only (rotor.speed = {omega!r} rad/s, aero.enabled = {self.aero is not None}); use swap_on, "
-                f"swap_off or physical"
+                f"solver.method = {self.system.method!r} {scheme.refusal} (rotor.speed = {omega!r} rad/s, "
+                f"aero.enabled = {self.aero is not None}); use {', '.join(able[:-1])} or {able[-1]}"
             )
         return None
 
@@ -734,7 +724,7 @@ class BladeCoSim:
             "droopStop.lastContactTime": float(last),
             "flapStop.contact": st == FLAP,
             "flapStop.moment": moment if st == FLAP else 0.0,
-            "energy.mechanical": y["kinetic"] + y["elastic"] + y["stop_energy"] + y["gravity"],
+            "energy.mechanical": y["mechanical"],
             "energy.dissipated": float(diss),
             "energy.impactLoss": float(loss),
             "energy.externalWork": float(work),

@@ -302,7 +302,6 @@ def batch_rows(system: ImpactSystem, snaps: list) -> dict:
             if name not in cols:
                 cols[name] = np.zeros((k, n_g)) if name == "strain" else np.zeros(k)
             cols[name][idx] = val
-    cols["mechanical"] = cols["kinetic"] + cols["elastic"] + cols["stop_energy"] + cols["gravity"]
     return cols
 
 

@@ -1,39 +1,13 @@
-"""Piecewise-linear impact dynamics in the coordinates of each integration method (thesis 2.4).
+"""The phases of one integration method, its switches, and its outputs and energies in physical terms.
 
-In every contact status s (FREE, on the DROOP stop, on the FLAP stop) the equations of motion are
-linear in the method's coordinates x::
-
-    M_s x'' + C_s x' + K_s x = f_s + T_s^T F_ext(t),      w = o_s + T_s x          (physical DOFs)
-
-* physical:  x = w, T = I, K_FREE = K_h, K_stop = K_c, f_stop = F_g + K_beta beta_stop e (eq. 2.23, 2.25)
-* swap_off:  x = q_h (hinged modes, eq. 2.38); on a stop the spring is a modal load, treated implicitly:
-             K = Omega_h^2 + K_beta b b^T, f = Phi_h^T F_g + K_beta beta_stop b, b = Phi_h^T e  (eq. 2.37);
-             damping on a stop is the cantilevered damping projected on the hinged modes, Phi_h^T C_c Phi_h,
-             so that with all modes swap_off is exactly physical space
-* swap_on:   FREE: x = q_h; on a stop x = q_c (cantilevered modes, eq. 2.39), diagonal.  The stop angle is
-             carried by an offset o_s = rigid rotation to beta_stop, so that the truncated cantilevered modes
-             (which cannot rotate the hinge) describe bending about the stop; for beta_stop = 0 (the model
-             blade) this is exactly eq. 2.40-2.44.  At a switch both amplitudes are re-projected::
-
-                 q_c = Phi_c^T M (Phi_h q_h - o_c),   q_c' = Phi_c^T M Phi_h q_h'      (eq. 2.42)
-                 q_h = Phi_h^T M (Phi_c q_c + o_c),   q_h' = Phi_h^T M Phi_c q_c'      (eq. 2.44)
-
-  After a release the truncated projection can leave the hinged state a hair inside the stop; the
-  contact event of a free phase therefore also fires when the blade, inside the stop, stops moving
-  out of it (gap <= 0 and gap rate falling through 0), so it can never pass through the stop.
-  With few cantilevered modes (4 for the model blade) the projected contact state can start with a small
-  tensile stop moment that decays within a millisecond: the stop's own response is among the truncated
-  modes (contact forces converge last in modes, as in the thesis's Ref. 17).
-
-* swap_on_incorrect: as swap_on but the amplitudes are copied unchanged at a switch (Fig. 2-4 top).
-  THIS IS THE WRONG METHOD, kept only to reproduce the thesis's section 4.2 artefacts.
-
-Events are gap functions g = (row . x + off) that change sign: in FREE the droop gap beta - beta_DS
-(and the flap gap beta_FS - beta) falling through zero means contact; on a stop the same gap rising
-through zero means release (the stop moment -K_beta g changes sign).
+:class:`ImpactSystem` holds the method (an entry of :data:`~droopstop.methods.METHODS`), the phases of
+every contact status in the method's coordinates (:mod:`droopstop.phase`), their events
+(:mod:`droopstop.events`) and the output operators.  The equations of each method are in
+:mod:`droopstop.methods`.
 
 Energy terms (all in J): kinetic 1/2 w'^T M w', elastic 1/2 w^T (K_h + Omega^2 K_G) w (strain and
-centrifugal), stop 1/2 K_beta g^2 (on a stop), gravity -F_g^T w.
+centrifugal), stop 1/2 K_beta g^2 (on a stop), gravity -F_g^T w; mechanical = their sum, written
+once (:meth:`ImpactSystem._derived`).
 
 Rotation (:class:`Config`): every phase at rotor speed Omega has K + Omega^2 T^T K_G T and, about a
 stop's rigid-rotation offset, f - Omega^2 T^T K_G o; the modal bases stay the non-rotating ones
@@ -43,14 +17,16 @@ stop's rigid-rotation offset, f - Omega^2 T^T K_G o; the modal bases stay the no
 from __future__ import annotations
 
 from collections import OrderedDict
-from dataclasses import dataclass, field, replace
-from typing import NamedTuple
+from dataclasses import replace
 
 import numpy as np
 
 from .damping import Damping
+from .events import GapEvent
+from .methods import METHODS, get_method
 from .modal import ModalBasis, modes
 from .model import BladeModel, Condition
+from .phase import DROOP, FLAP, FREE, STATUS_NAMES, Config, Phase
 
 __all__ = [
     "FREE",
@@ -62,82 +38,12 @@ __all__ = [
     "Phase",
     "Config",
     "ImpactSystem",
+    "mechanical",
 ]
 
-FREE, DROOP, FLAP = 0, 1, 2
-STATUS_NAMES = {FREE: "free", DROOP: "droop_stop", FLAP: "flap_stop"}
-CONDITION_OF = {FREE: Condition.HINGED, DROOP: Condition.CANTILEVERED, FLAP: Condition.FLAP}
-METHODS = ("physical", "swap_off", "swap_on", "swap_on_incorrect", "exact")
-
-
-@dataclass(frozen=True)
-class GapEvent:
-    """A directional event g = row . x + off: fires when g goes from > 0 to <= 0 (``falling``) or from
-    <= 0 to > 0 (rising); ``target`` is the status after the event, ``kind`` 'contact' or 'release'."""
-
-    row: np.ndarray
-    off: float
-    falling: bool
-    target: int
-    kind: str
-    stop: str  # 'droop' or 'flap'
-
-
-@dataclass
-class Phase:
-    """Linear system of one contact status in the method's coordinates (see module docstring).
-
-    Attributes (n_s = number of coordinates, n = physical DOFs)
-    ----------
-    M, C, K : (n_s, n_s)
-    f : (n_s,) constant generalised load (gravity + stop preload) [N or N m or modal]
-    T : (n, n_s) coordinates -> physical displacement;  o : (n,) physical offset
-    events : list of GapEvent
-    diagonal : bool, True when M = I and C, K are diagonal (modal swap_on, exact)
-    stop_angle : beta of the active stop [rad] (None in FREE)
-    """
-
-    status: int
-    M: np.ndarray
-    C: np.ndarray
-    K: np.ndarray
-    f: np.ndarray
-    T: np.ndarray
-    o: np.ndarray
-    events: list
-    diagonal: bool
-    stop_angle: float | None
-    omega: np.ndarray | None = None  # diagonal systems: natural frequencies [rad/s]
-    c_diag: np.ndarray | None = None  # diagonal systems: 2 zeta omega [1/s]
-    _Minv: np.ndarray | None = field(default=None, repr=False)
-    key: tuple = ()  # (status, Config): what every cache of operators built from the phase is keyed by
-    unit_mass: bool = False  # M = I (mass-normalised modal coordinates): no mass matrix to invert
-
-    @property
-    def n(self) -> int:
-        return len(self.f)
-
-    def acceleration(self, x, v, f_ext_gen=None) -> np.ndarray:
-        """Equilibrium acceleration M^-1 (f + f_ext - C v - K x)."""
-        rhs = self.f - self.C @ v - self.K @ x
-        if f_ext_gen is not None:
-            rhs = rhs + f_ext_gen
-        if self.diagonal or self.unit_mass:
-            return rhs
-        if self._Minv is None:
-            self._Minv = np.linalg.inv(self.M)
-        return self._Minv @ rhs
-
-
-class Config(NamedTuple):
-    """What the phases depend on besides the contact status: the rotor speed of the phase matrices
-    ``omega`` [rad/s] and whether each stop is extended (``droop``, ``flap``; a retracted stop has
-    no contact event).  Phases and every operator cache derived from them are keyed by
-    ``(status, config)`` (a tuple: hashed in C, at every cache lookup of every step)."""
-
-    omega: float = 0.0
-    droop: bool = True
-    flap: bool = True
+def mechanical(kinetic, elastic, stop, gravity):
+    """The mechanical energy [J]: the one place its four terms are summed (floats or arrays)."""
+    return kinetic + elastic + stop + gravity
 
 
 class ImpactSystem:
@@ -146,7 +52,7 @@ class ImpactSystem:
     Parameters
     ----------
     model : BladeModel
-    method : one of METHODS
+    method : a name in METHODS (or a Method class)
     n_modes : int or None
         Modes per condition for the modal methods (None: all).
     damping : Damping, kind name or None
@@ -174,10 +80,11 @@ class ImpactSystem:
         gauges=(),
         flap_stop: bool = False,
     ):
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        cls = get_method(method)
+        #: the method (a :class:`~droopstop.methods.Method`), and its name
+        self.scheme = cls()
+        self.method = cls.name
         self.model = model
-        self.method = method
         self.damping = Damping.make(damping)
         blade = model.blade
         if flap_stop and blade.flap_stop_angle is None:
@@ -186,7 +93,7 @@ class ImpactSystem:
         self.beta_ds = blade.droop_stop_angle
         self.beta_fs = blade.flap_stop_angle if flap_stop else None
         n = model.n_dof
-        if method == "physical":
+        if not self.scheme.modal:
             self.n_modes = None
         else:
             nm = n if n_modes is None else n_modes
@@ -234,10 +141,11 @@ class ImpactSystem:
             raise ValueError(f"config must be a Config, got {type(config).__name__}")
         if not (np.isfinite(config.omega) and config.omega >= 0):
             raise ValueError(f"rotor speed omega = {config.omega!r} rad/s must be finite and >= 0")
-        if self.method == "exact" and config.omega != 0:
+        if not self.scheme.rotation and config.omega != 0:
+            rotating = ", ".join(n for n, c in METHODS.items() if c.rotation)
             raise ValueError(
-                f"the exact method has closed forms for the non-rotating (diagonal) modal phases only; rotor speed "
-                f"{config.omega!r} rad/s needs a Newmark method (swap_on, swap_off or physical)"
+                f"the {self.method} method {self.scheme.refusal}; rotor speed {config.omega!r} rad/s needs a "
+                f"method that takes rotation ({rotating})"
             )
         if config != self.config:
             self.config = config
@@ -254,11 +162,7 @@ class ImpactSystem:
     @property
     def omega_max(self) -> float:
         """Largest non-rotating natural frequency used by the method [rad/s] (eq. 4.8's omega_max)."""
-        if self.method == "physical":
-            return float(max(self.full_hinged.omega[-1], self.full_cant.omega[-1]))
-        if self.method == "swap_off":
-            return float(self.basis_h.omega[-1])
-        return float(max(self.basis_h.omega[-1], self.basis_c.omega[-1]))
+        return self.scheme.omega_max(self)
 
     def thesis_dt(self) -> float:
         """Default time step: 1/4 of dt_max = 1/(2 omega_max) (eq. 4.8 and section 4.4) [s]."""
@@ -299,105 +203,32 @@ class ImpactSystem:
             G, g = self._rotation(status, ph.T, ph.o)
             w2 = config.omega * config.omega
             ph = replace(ph, K=ph.K + w2 * G, f=ph.f - w2 * g, diagonal=False, omega=None, c_diag=None, _Minv=None)
-        return replace(ph, key=(status, config), unit_mass=self.method != "physical")
+        return replace(ph, key=(status, config), unit_mass=self.scheme.modal)
 
     def _phase_static(self, status: int, config: Config) -> Phase:
-        m = self.model
-        n = m.n_dof
-        cond = CONDITION_OF[status]
-        stop = self._stop_angle(status)
-        Fg = m.F_g
-        Fstop = np.zeros(n) if stop is None else m.stop_load(stop)
-        zero = np.zeros(n)
-        if self.method == "physical":
-            K = m.K_h if status == FREE else m.K_c
-            basis = self.full_hinged if status == FREE else self.full_cant
-            C = self.damping.matrix(m, cond, basis)
-            T = np.eye(n)
-            return Phase(status, m.M, C, K, Fg + Fstop, T, zero, self._events(status, T, zero, config), False, stop)
-        if self.method == "swap_off" or status == FREE:
-            B = self.basis_h
-            T = B.phi
-            c = self.damping.modal_coefficients(Condition.HINGED, B.omega)
-            K = np.diag(B.omega**2)
-            f = T.T @ Fg
-            C = np.diag(c)
-            if status != FREE:
-                b = T.T @ m.e_beta
-                K = K + m.K_beta * np.outer(b, b)
-                f = f + T.T @ Fstop
-                if self.damping.kind != "none":
-                    # on the stop the blade is cantilevered: use the cantilevered damping, projected on
-                    # the hinged modes (with all modes this is exactly physical space)
-                    C = T.T @ self.damping.matrix(m, cond, self.full_cant) @ T
-            diag = status == FREE
-            return Phase(
-                status,
-                np.eye(B.n_modes),
-                C,
-                K,
-                f,
-                T,
-                zero,
-                self._events(status, T, zero, config),
-                diag,
-                stop,
-                omega=B.omega if diag else None,
-                c_diag=c if diag else None,
-            )
-        # swap_on / swap_on_incorrect / exact on a stop: cantilevered modes about the rigid rotation to the stop
-        B = self.basis_c
-        T = B.phi
-        o = m.rigid_rotation(stop)
-        c = self.damping.modal_coefficients(cond, B.omega)
-        # K_c o = K_beta beta_stop e exactly, so the preload cancels: f = Phi_c^T (F_g + Fstop - K_c o)
-        f = T.T @ (Fg + Fstop - m.K_c @ o)
-        return Phase(
-            status,
-            np.eye(B.n_modes),
-            np.diag(c),
-            np.diag(B.omega**2),
-            f,
-            T,
-            o,
-            self._events(status, T, o, config),
-            True,
-            stop,
-            omega=B.omega,
-            c_diag=c,
-        )
+        return self.scheme.phase(self, status, config)
 
     # ------------------------------------------------------------------ switching
     def transfer(self, src: int, dst: int, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Coordinates after switching from status ``src`` to ``dst`` (acceleration is recomputed by the caller)."""
-        if self.method in ("physical", "swap_off"):
-            return x, v
-        a, b = self.phases[src], self.phases[dst]
-        if self.method == "swap_on_incorrect":
-            # the historical error: keep the numbers, change the shapes (thesis Fig. 2-4 top)
-            return x.copy(), v.copy()
-        MT = self.model.M @ a.T
-        P = b.T.T @ MT  # Phi_dst^T M Phi_src
-        x2 = P @ x + b.T.T @ (self.model.M @ (a.o - b.o))
-        v2 = P @ v
-        return x2, v2
+        return self.scheme.transfer(self, src, dst, x, v)
 
     def switch(self, src: int, dst: int, x: np.ndarray, v: np.ndarray):
         """Switch status: (x2, v2, hinge_rate, E_before, E_after) with :meth:`transfer`.
 
         The projection of swap_on is an impact map; it cannot create energy in the full modal basis,
         but truncation can raise the potential energy by up to the static energy of the load in the
-        omitted modes (measured ~1e-4 of the drop energy).  When that happens the excess is taken
-        out of the kinetic energy (velocity scaled down, direction kept), so a switch never creates
-        energy.  The incorrect method is left as it is.
+        omitted modes (measured ~1e-4 of the drop energy).  For a method with ``energy_guard`` the
+        excess is then taken out of the kinetic energy (velocity scaled down, direction kept), so a
+        switch never creates energy.  The incorrect method is left as it is.
         """
         w, wd = self.physical(src, x, v)
         e_before = self.mechanical_energy(w, wd, src)
         x2, v2 = self.transfer(src, dst, x, v)
         w2, wd2 = self.physical(dst, x2, v2)
-        k2, el2, st2, gr2 = self.energy_terms(w2, wd2, dst)
-        e_after = k2 + el2 + st2 + gr2
-        if self.method in ("swap_on", "exact") and e_after > e_before and k2 > 0:
+        terms = self.energy_terms(w2, wd2, dst)
+        e_after, k2 = mechanical(*terms), terms[0]
+        if self.scheme.energy_guard and e_after > e_before and k2 > 0:
             scale = np.sqrt(max(0.0, (k2 - (e_after - e_before)) / k2))
             v2 = v2 * scale
             w2, wd2 = self.physical(dst, x2, v2)
@@ -417,8 +248,7 @@ class ImpactSystem:
         return float(-self.model.K_beta * (self.model.hinge_angle(w) - stop))
 
     def mechanical_energy(self, w, v, status: int) -> float:
-        k, el, st, gr = self.energy_terms(w, v, status)
-        return k + el + st + gr
+        return mechanical(*self.energy_terms(w, v, status))
 
     def energy_terms(self, w, v, status: int):
         """(kinetic, elastic, stop, gravity) [J] of physical state (w, v) in ``status``; 'elastic' is
@@ -536,23 +366,21 @@ class ImpactSystem:
             rel = beta - stop
             moment = -KB * rel
             st = 0.5 * KB * rel * rel
+        kinetic, elastic, gravity = 0.5 * qv, 0.5 * qx + cols[3 + ng] + 0.5 * ops["oKo"], -cols[4 + ng]
         return {
             "hinge_angle": beta,
             "hinge_rate": cols[5 + ng],
             "tip_deflection": cols[1],
             "tip_velocity": cols[6 + ng],
             "stop_moment": moment,
-            "kinetic": 0.5 * qv,
-            "elastic": 0.5 * qx + cols[3 + ng] + 0.5 * ops["oKo"],
+            "kinetic": kinetic,
+            "elastic": elastic,
             "stop_energy": st,
-            "gravity": -cols[4 + ng],
+            "gravity": gravity,
+            "mechanical": mechanical(kinetic, elastic, st, gravity),
             "root_moment": cols[2 + ng],
         }
 
     def project_physical(self, status: int, w: np.ndarray, v: np.ndarray):
         """Method coordinates of a physical state (w, v) in ``status`` (M-orthogonal projection for modes)."""
-        ph = self.phases[status]
-        if self.method == "physical":
-            return w.copy(), v.copy()
-        PT = ph.T.T @ self.model.M
-        return PT @ (w - ph.o), PT @ v
+        return self.scheme.project(self, status, w, v)

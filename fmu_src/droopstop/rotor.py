@@ -202,7 +202,7 @@ class RotorRun:
         solver, system = self.unit.solver, self.unit.system
         x, v, (diss, loss, work) = solver.point()
         y = system.outputs(solver.contact, x, v)
-        mech = y["kinetic"] + y["elastic"] + y["stop_energy"] + y["gravity"]
+        mech = y["mechanical"]
         return (
             solver.t,
             y["hinge_angle"],

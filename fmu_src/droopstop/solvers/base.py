@@ -29,10 +29,14 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..dynamics import DROOP, FLAP, FREE, STATUS_NAMES, Config, ImpactSystem
+from ..phase import DROOP, FLAP, FREE, STATUS_NAMES, Config
+
+if TYPE_CHECKING:  # the system is built by droopstop.dynamics, which imports the solvers through the methods
+    from ..dynamics import ImpactSystem
 
 __all__ = ["ContactEvent", "ImpactSolver", "ExternalLoad", "RUNNING", "FAILED"]
 
@@ -163,8 +167,7 @@ class ImpactSolver:
         self.state_load = None
         self._n_single = 0  # steps taken through step() (a work counter, not part of the state)
         self._init_state(w0, v0, status0)
-        out = self.outputs()
-        self.initial_energy = out["kinetic"] + out["elastic"] + out["stop_energy"] + out["gravity"]
+        self.initial_energy = self.outputs()["mechanical"]
 
     # ------------------------------------------------------------------ to implement
     def _init_state(self, w0, v0, status0):  # pragma: no cover - abstract
@@ -220,8 +223,7 @@ class ImpactSolver:
         ph = self.system.phases[self.contact]
         x = np.linalg.solve(ph.K, ph.f)
         self._settle_impl(x, np.zeros_like(x))
-        out = self.outputs()
-        self.initial_energy = out["kinetic"] + out["elastic"] + out["stop_energy"] + out["gravity"]
+        self.initial_energy = self.outputs()["mechanical"]
 
     def _settle_impl(self, x, v):
         raise NotImplementedError
@@ -433,9 +435,7 @@ class ImpactSolver:
         out["dissipated"] = diss
         out["impact_loss"] = loss
         out["external_work"] = work
-        mech = out["kinetic"] + out["elastic"] + out["stop_energy"] + out["gravity"]
-        out["mechanical"] = mech
-        out["balance"] = mech + diss + loss - work
+        out["balance"] = out["mechanical"] + diss + loss - work
         out["n_contacts"] = self.n_contacts
         out["last_contact_time"] = self.last_contact_time
         return out

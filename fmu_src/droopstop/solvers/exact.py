@@ -23,12 +23,15 @@ Damping dissipation per mode comes from the exact modal energy identity (no quad
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.optimize import brentq
+from typing import TYPE_CHECKING
 
-from ..dynamics import ImpactSystem
-from ._util import hermite_extremum
+import numpy as np
+
+from ..events import fired, hermite_extremum, locate
 from .base import RUNNING, ImpactSolver
+
+if TYPE_CHECKING:
+    from ..dynamics import ImpactSystem
 
 __all__ = ["ExactModalSolver", "ModalSolution"]
 
@@ -196,9 +199,23 @@ class ExactModalSolver(ImpactSolver):
 
     name = "exact"
 
+    #: cost of one sample of the event search: SAMPLE_COST_S + SAMPLE_COST_MODE_S m for m modes
+    #: (2.5 us for m = 4, 48 us for m = 201; benchmarks/bench_limits.py)
+    SAMPLE_COST_S = 2.0e-6
+    SAMPLE_COST_MODE_S = 2.5e-7
+
+    @classmethod
+    def work_limit_for(cls, system, budget_s: float) -> tuple[int, int]:
+        """(work limit in event-search samples, 1) for ``budget_s`` seconds."""
+        n = max(ph.n for ph in system.phases.values())
+        return max(1000, int(budget_s / (cls.SAMPLE_COST_S + cls.SAMPLE_COST_MODE_S * n))), 1
+
     def __init__(self, system: ImpactSystem, w0, v0, status0=0, t0=0.0, dt=None, loads=None):
-        if system.method != "exact":
-            raise ValueError(f"ExactModalSolver needs an ImpactSystem built with method='exact', got {system.method!r}")
+        if not all(ph.diagonal for ph in system.phases.values()):
+            raise ValueError(
+                f"ExactModalSolver needs the uncoupled (diagonal) modal phases of a non-rotating system; the "
+                f"{system.method} method's are not"
+            )
         super().__init__(system, w0, v0, status0, t0, dt, loads)
 
     def _init_state(self, w0, v0, status0):
@@ -288,9 +305,6 @@ class ExactModalSolver(ImpactSolver):
             d = cache[key] = 1e-3 if wmax <= 0 else min(1e-3, 0.25 / wmax)
         return d
 
-    def _fired(self, ev, g0, g1) -> bool:
-        return (g0 > 0 >= g1) if ev.falling else (g0 <= 0 < g1)
-
     # the work of a call is the number of search samples (the event search dominates the cost)
     work_unit = "event-search samples"
 
@@ -344,40 +358,31 @@ class ExactModalSolver(ImpactSolver):
         if s[0] == 0.0:
             gv[0] = g_start
         ga, gb = gv[:-1], gv[1:]
-        if ev.falling:
-            fired = (ga > 0) & (gb <= 0)
-            safe_side = ga > 0
+        crossed = fired(ev.falling, ga, gb)
+        safe_side = ga > 0 if ev.falling else ga <= 0
+        if ev.falling and ev.inside:
             # inside the stop (after a truncated release projection): contact when the blade stops
             # moving out of it, i.e. the rate falls through zero with the gap still <= 0
-            inside = (ga <= 0) & (gb <= 0) & (dv[:-1] > 0) & (dv[1:] <= 0)
             if s[0] == 0.0 and ga[0] <= 0 and dv[0] <= 0:
                 return 0.0
+            inside = (ga <= 0) & (gb <= 0) & (dv[:-1] > 0) & (dv[1:] <= 0)
             first_inside = np.flatnonzero(inside)
-            first_fired = np.flatnonzero(fired)
+            first_fired = np.flatnonzero(crossed)
             if len(first_inside) and (not len(first_fired) or first_inside[0] < first_fired[0]):
                 i = int(first_inside[0])
-                a, b = s[i], s[i + 1]
-                r = brentq(
-                    lambda x: float(self._eval(np.atleast_1d(x))[1][0] @ ev.row), a, b, xtol=1e-15 * max(b, 1e-300)
-                )
+
+                def rate(x):
+                    return float(self._eval(np.atleast_1d(x))[1][0] @ ev.row)
+
                 # make sure the rate is not positive at the chosen time
-                step = max(abs(r) * 4 * np.finfo(float).eps, 1e-15 * max(b, 1e-300))
-                for _ in range(80):
-                    if float(self._eval(np.atleast_1d(r))[1][0] @ ev.row) <= 0:
-                        return r
-                    r = min(b, r + step)
-                    step *= 2
-                return b
-        else:
-            fired = (ga <= 0) & (gb > 0)
-            safe_side = ga <= 0
+                return locate(rate, s[i], s[i + 1], lambda r: rate(r) <= 0, maxiter=100)
         h = np.diff(s)
         err = g4 * h**4 / 384.0
         ext = hermite_extremum(ga, gb, dv[:-1], dv[1:], h, ev.falling)
-        suspicious = ~fired & safe_side & ((ext - err <= 0) if ev.falling else (ext + err > 0))
-        for i in np.flatnonzero(fired | suspicious):
+        suspicious = ~crossed & safe_side & ((ext - err <= 0) if ev.falling else (ext + err > 0))
+        for i in np.flatnonzero(crossed | suspicious):
             a, b = s[i], s[i + 1]
-            if fired[i]:
+            if crossed[i]:
                 return self._refine(ev, g, a, b, ga[i])
             if depth < 8 and b - a > 1e-13 * max(b, 1e-300):
                 hit = self._scan(ev, g, np.linspace(a, b, 9), g4, g_start, depth + 1)
@@ -389,15 +394,7 @@ class ExactModalSolver(ImpactSolver):
         def gf(x):
             return float(g(x)[0])
 
-        xtol = 1e-15 * max(b, 1e-300)
-        r = brentq(gf, a, b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
-        step = max(abs(r) * 4 * np.finfo(float).eps, xtol)
-        for _ in range(80):
-            if self._fired(ev, ga, gf(r)):
-                return r
-            r = min(b, r + step)
-            step *= 2
-        return b
+        return locate(gf, a, b, lambda r: fired(ev.falling, ga, gf(r)))
 
     def _next_event(self, s_hi):
         """Earliest event of the phase in (searched - tau, s_hi]: (event, s) or None."""

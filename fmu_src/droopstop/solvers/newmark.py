@@ -27,10 +27,9 @@ from collections import OrderedDict
 
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
-from scipy.optimize import brentq
 
-from ..dynamics import FREE
-from ._util import hermite_dip
+from ..events import fired, first_hit, hermite_dip, inside_hit, locate
+from ..phase import FREE
 from .base import RUNNING, ImpactSolver
 
 __all__ = ["NewmarkSolver"]
@@ -90,6 +89,23 @@ class NewmarkSolver(ImpactSolver):
 
     name = "newmark"
     _cache_size = 16
+
+    #: Costs of the work units (measured on this project's 2-core machine while it ran other jobs,
+    #: benchmarks/bench_limits.py; idle it is 2-8x faster): an internal step costs about
+    #: BLOCK_COST_S + FLOP_COST_S (3 n)^2 seconds for n coordinates when taken in a block (3 us for
+    #: n = 4, 55-65 us for n = 49) and SINGLE_COST_S + FLOP_COST_S (3 n)^2 when taken singly near an
+    #: event (80-135 us).
+    BLOCK_COST_S = 3.0e-6
+    SINGLE_COST_S = 1.0e-4
+    FLOP_COST_S = 2.5e-9
+
+    @classmethod
+    def work_limit_for(cls, system, budget_s: float) -> tuple[int, int]:
+        """(work limit in block-step equivalents, weight of a single step) for ``budget_s`` seconds."""
+        n = max(ph.n for ph in system.phases.values())
+        flops = cls.FLOP_COST_S * (3 * n) ** 2
+        block, single = cls.BLOCK_COST_S + flops, cls.SINGLE_COST_S + flops
+        return max(100, int(budget_s / block)), max(1, math.ceil(single / block))
 
     def _init_state(self, w0, v0, status0):
         if self.dt is None:
@@ -311,28 +327,6 @@ class NewmarkSolver(ImpactSolver):
             op[5] = np.ascontiguousarray(_block_rows(ph, Qk, op[4]) @ B)
         return op[5]
 
-    @staticmethod
-    def _first_hit(ev, G, D, gp, dp, h, j) -> int:
-        """Index of the first of the steps 0..j-1 that may contain ``ev`` (j if none), from the gap
-        values G and rates D (lists) after each step and gp, dp before the first."""
-        falling = ev.falling
-        for i in range(j):
-            g, d = G[i], D[i]
-            if falling:
-                # crossing into the stop, or inside it (after a truncated release) and moving in
-                hit = (gp > 0 >= g) or (gp <= 0 and ((g <= 0 and d <= 0) or dp <= 0))
-                dip = not hit and gp > 0 and g > 0 and dp < 0 < d
-            else:
-                hit = gp <= 0 < g
-                dip = not hit and gp <= 0 and g <= 0 and dp > 0 > d
-            if dip:
-                # an interior extremum: flagged when the cubic Hermite interpolant crosses zero
-                hit = hermite_dip(gp, g, dp * h, d * h, falling) is not None
-            if hit:
-                return i
-            gp, dp = g, d
-        return j
-
     def _fast_block(self, h: float, m: int) -> bool:
         """All m steps of an event-free block at once, or nothing (False) when an event may be
         inside; same step rule and event scan as :meth:`_block` (the dissipation is the same sum,
@@ -354,7 +348,7 @@ class NewmarkSolver(ImpactSolver):
             for e, ev in enumerate(ph.events):
                 b = 2 * (m + 1) * e
                 G, D = gd[b : b + m + 1], gd[b + m + 1 : b + 2 * (m + 1)]
-                if self._first_hit(ev, G[1:], D[1:], G[0], D[0], h, m) < m:
+                if first_hit(ev, G[1:], D[1:], G[0], D[0], h, m) < m:
                     return False
         u = y[r : r + n_u]
         diss = float(u @ u)
@@ -393,7 +387,7 @@ class NewmarkSolver(ImpactSolver):
             G = (X @ ev.row + ev.off).tolist()
             D = (V @ ev.row).tolist()
             gp = float(ev.row @ z0[:n]) + ev.off
-            j = self._first_hit(ev, G, D, gp, float(ev.row @ z0[n : 2 * n]), h, j)
+            j = first_hit(ev, G, D, gp, float(ev.row @ z0[n : 2 * n]), h, j)
         if j == 0:
             return 0
         Vp = np.empty((j, n))
@@ -614,9 +608,6 @@ class NewmarkSolver(ImpactSolver):
     def _gap(ev, x):
         return float(ev.row @ x) + ev.off
 
-    def _fired(self, ev, g0, g1) -> bool:
-        return (g0 > 0 >= g1) if ev.falling else (g0 <= 0 < g1)
-
     def _first_event(self, ph, z0, z1, h):
         """Earliest event in (0, h]: (event, h*, z*, f_ext*) or None."""
         n = ph.n
@@ -625,21 +616,17 @@ class NewmarkSolver(ImpactSolver):
             g0 = self._gap(ev, z0[:n])
             g1 = self._gap(ev, z1[:n])
             bracket = None
-            if ev.falling and g0 <= 0:
+            inside = inside_hit(ev, g0, float(ev.row @ z0[n : 2 * n]), g1, float(ev.row @ z1[n : 2 * n]))
+            if inside is not False:
                 # inside the stop (a truncated release projection): contact as soon as the blade
                 # stops moving out of it
-                r0 = float(ev.row @ z0[n : 2 * n])
-                r1 = float(ev.row @ z1[n : 2 * n])
-                if r0 <= 0:
-                    h_star = 0.0
-                elif g1 <= 0 and r1 <= 0:
-                    h_star = self._locate(ev, z0, (0.0, h), which="rate")
-                else:
+                if inside is None:
                     continue
+                h_star = 0.0 if inside == "now" else self._locate(ev, z0, (0.0, h), which="rate")
                 if best is None or h_star < best[1]:
                     best = (ev, h_star)
                 continue
-            if self._fired(ev, g0, g1):
+            if fired(ev.falling, g0, g1):
                 bracket = (0.0, h)
             else:
                 # a dip inside the step: cubic Hermite interpolant of the gap from values and rates
@@ -648,7 +635,7 @@ class NewmarkSolver(ImpactSolver):
                 s = hermite_dip(g0, g1, d0, d1, ev.falling)
                 if s is not None:
                     zs, _ = self._trial(self.contact, z0, self.t, s * h, cache=False)
-                    if self._fired(ev, g0, self._gap(ev, zs[:n])):
+                    if fired(ev.falling, g0, self._gap(ev, zs[:n])):
                         bracket = (0.0, s * h)
             if bracket is None:
                 continue
@@ -665,12 +652,12 @@ class NewmarkSolver(ImpactSolver):
 
     def _locate(self, ev, z0, bracket, which: str = "gap"):
         """Sub-step size where the gap (or, ``which='rate'``, the gap rate falling) crosses zero, on
-        the side where the event has happened."""
+        the side where the event has happened (:func:`droopstop.events.locate` on the Newmark map)."""
         n = self.system.phases[self.contact].n
         t0 = self.t
         sl = slice(0, n) if which == "gap" else slice(n, 2 * n)
         off = ev.off if which == "gap" else 0.0
-        fired = self._fired if which == "gap" else (lambda _ev, a, b: a > 0 >= b)
+        falling = ev.falling if which == "gap" else True
 
         def gap(hh):
             if hh <= 0.0:
@@ -686,23 +673,13 @@ class NewmarkSolver(ImpactSolver):
         resolved = ph.diagonal and ph.omega is not None and hi * float(ph.omega.max()) < 1.0
         for k in range(1, 1 if resolved else 8):
             hk = lo + (hi - lo) * k / 8
-            if fired(ev, g0, gap(hk)):
+            if fired(falling, g0, gap(hk)):
                 hi = hk
                 break
         g_hi = gap(hi)
-        xtol = 1e-15 * max(hi, 1e-300)
-        root = brentq(gap, lo, hi, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
-        # make sure the event has really happened at the chosen point: nudge towards hi in steps that
-        # start at the root tolerance and double (60 doublings of xtol span the whole bracket)
-        step = max(abs(root) * 4 * np.finfo(float).eps, xtol)
-        r = root
-        for _ in range(60):
-            if fired(ev, g0, gap(r)):
-                return r
-            r = min(hi, r + step)
-            step *= 2
-        assert fired(ev, g0, g_hi)
-        return hi
+        r = locate(gap, lo, hi, lambda r: fired(falling, g0, gap(r)), nudges=60)
+        assert r < hi or fired(falling, g0, g_hi)
+        return r
 
     def _switch(self, ph, ev):
         x, v = self._state_xv()
