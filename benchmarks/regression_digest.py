@@ -112,7 +112,8 @@ def other_cases(alias: dict) -> dict:
     m = 3.0 * 1.225 * 5.73 * 0.1 / 6.0
     blade = Blade.uniform(1.0, 1e3 * m * 100, m, 0.01, hinge_offset=2e-3, gravity=0.0, droop_stop_angle=-0.5)
     aero = dict(n_stations=30, chord=0.1, rho=1.225, airfoil=dict(lift_slope=5.73, cd0=0.0, drag_rise=1e-9))
-    unit = build_unit(blade, method="swap_on", n_modes=3, damping="none", initial="drop", beta0=0.0, aero=aero)
+    name = alias.get("swap_on", "swap_on")
+    unit = build_unit(blade, method=name, n_modes=3, damping="none", initial="drop", beta0=0.0, aero=aero)
     h = RotorRun(unit, 20.0, resolution=0.0, schedule=StopSchedule(retract=False)).history(
         1.0, 2e-3, lambda t: RotorInputs(20.0, (math.radians(6.0), 0, 0), (0, 0), 0.0)
     )

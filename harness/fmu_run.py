@@ -31,14 +31,16 @@ __all__ = [
 ]
 
 #: Tolerance of a comparison with the shipped reference result ``DroopStopBlade_ref.csv``, as a
-#: fraction of each output's range over the run.  The CSV was written on one CPU; OpenBLAS picks
-#: its kernels per CPU and the impacts amplify their last-digit differences.  Measured spread of
-#: the default experiment against the CSV with the Prescott, Sandybridge, Haswell and SkylakeX
-#: kernels: at most 7.2e-9 of the range (droopStop.moment; tip.deflection 5.7e-9), contact flags
-#: and counts identical.  1e-7 is 14x that, and 1/5 of what a 1e-6 relative change of the drop
-#: angle moves an output (>= 5.5e-7 of its range), so a real change of the physics or of the
-#: step control fails it.
-REFERENCE_TOLERANCE = 1e-7
+#: fraction of each output's range over the run.  The CSV was written on one CPU (with OpenBLAS's
+#: Haswell kernels); OpenBLAS picks its kernels per CPU and the impacts amplify their last-digit
+#: differences.  Measured spread of the default experiment (swap_on, 4 modes: 38 contacts in 1 s,
+#: the chatter of physical space) against the CSV with the Prescott, Sandybridge and SkylakeX
+#: kernels: at most 9.2e-8 of the range (droopStop.moment and blade.rootMoment; tip.deflection
+#: 1.5e-8), contact flags and counts identical.  1e-6 is 11x that, and a 1e-6 relative change of
+#: the drop angle moves tip.deflection by 6.7e-6 of its range (other outputs up to 1.7e-4), so a
+#: real change of the physics or of the step control fails it.  (The thesis's swap-on, with 9
+#: contacts, spread 7.2e-9.)
+REFERENCE_TOLERANCE = 1e-6
 
 
 @dataclass

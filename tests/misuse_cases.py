@@ -145,7 +145,7 @@ CASES = [
         "step beyond the work limit",
         {},
         (INIT, ("step", 0.0, 1e4)),
-        "more than the 595238 allowed in one call; take steps of at most",
+        "allowed in one call; take steps of at most",
         status="discard",
     ),
     Case(

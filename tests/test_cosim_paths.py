@@ -37,10 +37,10 @@ def master_grid(n, dt=1e-3):
     return [(k * dt, (k + 1) * dt - k * dt) for k in range(n)]
 
 
-def _run_core(params, n_steps):
+def _run_core(params, n_steps, dt=1e-3):
     core = BladeCoSim.create(params)
     rows = []
-    for t, h in master_grid(n_steps):
+    for t, h in master_grid(n_steps, dt):
         ok, why = core.do_step(t, h)
         assert ok, why
         rows.append([core.outputs[k] for k in ("hinge.angle", "tip.deflection", "gauge[1].strain")])
@@ -69,7 +69,9 @@ def test_core_at_1ms_matches_the_library(method, n, max_step):
 
 @pytest.mark.parametrize("method,n", [("swap_on", 4), ("swap_off", 6)])
 def test_one_product_block_equals_the_general_block(monkeypatch, method, n):
-    """The FMU's one-product block (_fast_block) against the general block path it short-cuts."""
+    """The FMU's one-product block (_fast_block) against the general block path it short-cuts (at
+    0.5 ms: the fast path takes communication steps of at most 16 internal steps, and swap_on's
+    rule step is 5.9e-5 s)."""
     params = {"solver.method": method, "solver.nModes": n}
     used = []
     original = NewmarkSolver._fast_block
@@ -80,10 +82,10 @@ def test_one_product_block_equals_the_general_block(monkeypatch, method, n):
         return ok
 
     monkeypatch.setattr(NewmarkSolver, "_fast_block", counting)
-    core_fast, fast = _run_core(params, 250)
-    assert sum(used) > 200 and not all(used)  # taken on most steps, declined near events
+    core_fast, fast = _run_core(params, 500, 5e-4)
+    assert sum(used) > 400 and not all(used)  # taken on most steps, declined near events
     monkeypatch.setattr(NewmarkSolver, "_fast_block", lambda self, h, m: False)
-    core_slow, slow = _run_core(params, 250)
+    core_slow, slow = _run_core(params, 500, 5e-4)
     assert core_fast.outputs["droopStop.contacts"] == core_slow.outputs["droopStop.contacts"]
     assert np.abs(fast - slow).max(axis=0) / np.abs(slow).max(axis=0) == pytest.approx(0, abs=1e-12)
     d_fast, d_slow = core_fast.outputs["energy.dissipated"], core_slow.outputs["energy.dissipated"]

@@ -35,7 +35,10 @@ def test_default_step_is_the_thesis_rule(model_blade_model):
         r = simulate_drop(model_blade_model.blade, 2.6 * DEG, method, n, t_end=1e-6, model=model_blade_model)
         assert r.meta["dt"] == pytest.approx(0.25 / (2 * sysm.omega_max))
     on = ImpactSystem(model_blade_model, "swap_on", 4)
-    assert on.omega_max == pytest.approx(max(on.basis_h.omega[-1], on.basis_c.omega[-1]))
+    # swap_on: the highest of its modes with the hinge locked (the augmentation vectors' Ritz modes)
+    assert on.omega_max == pytest.approx(on.scheme.basis(on)["omega_s"].max())
+    thesis = ImpactSystem(model_blade_model, "swap_on_thesis", 4)
+    assert thesis.omega_max == pytest.approx(max(thesis.basis_h.omega[-1], thesis.basis_c.omega[-1]))
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -54,7 +57,7 @@ def test_events_and_counters(model_blade_model, method):
     assert times == sorted(times)
     # the first impact: the hinge falls onto the stop at about -1 rad/s
     assert r.events[0].hinge_rate < -0.5
-    if method in ("swap_on", "exact", "swap_on_incorrect"):
+    if method in ("swap_on_thesis", "exact_thesis", "swap_on_incorrect"):
         # resolved modal dynamics: contacts fall onto the stop, releases rise off it.  (Physical space
         # and swap_off carry the 1e6 penalty mode at omega dt >> 1, where the end-of-sub-step rate of
         # a Newmark step need not have the sign of the gap's crossing.)
@@ -62,24 +65,31 @@ def test_events_and_counters(model_blade_model, method):
         # round-off size: 1e-12 rad/s is allowed for it)
         for e in r.events:
             assert (e.hinge_rate < 1e-12) if e.kind == "contact" else (e.hinge_rate >= 0)
+    if method in ("swap_on", "exact"):
+        # a rigid stop: contacts fall onto it, and the hinge leaves it at rest (locked to round-off)
+        for e in r.events:
+            assert (e.hinge_rate < 0) if e.kind == "contact" else (abs(e.hinge_rate) < 1e-12)
     assert c["steps"] > 0
-    if method != "exact":
+    if METHODS[method].time_step:
         assert c["factorizations"] >= 1
     # the contact flag and the stop moment follow the events
     assert np.all(r.stop_moment[~r.contact] == 0)
 
 
+@pytest.mark.parametrize("method", ["exact", "exact_thesis"])
 @pytest.mark.parametrize("n", [4, 6, 8])
-def test_stop_moment_is_compressive_on_the_stop(model_blade_model, n):
-    """With >= 6 cantilevered modes the stop only pushes.  With 4 the projected contact state starts
-    with a small tensile moment (truncation of the stop's own response), gone within a millisecond."""
+def test_stop_moment_is_compressive_on_the_stop(model_blade_model, n, method):
+    """The stop only pushes.  With the thesis's swap-on and 4 cantilevered modes the projected contact
+    state starts with a small tensile moment (truncation of the stop's own response), gone within a
+    millisecond; the stop moment from equilibrium (exact, as swap_on) is never tensile (measured)."""
     r = simulate_drop(
-        model_blade_model.blade, 2.6 * DEG, "exact", n, "modal", t_end=0.15, output_dt=1e-4, model=model_blade_model
+        model_blade_model.blade, 2.6 * DEG, method, n, "modal", t_end=0.15, output_dt=1e-4, model=model_blade_model
     )
     on = r.contact
     peak = r.stop_moment.max()
     tensile = on & (r.stop_moment < 0)
-    if n >= 6:
+    assert peak > 0
+    if n >= 6 or method == "exact":
         assert not tensile.any()
     else:
         assert r.stop_moment[tensile].min() > -0.15 * peak
@@ -95,8 +105,8 @@ def test_solver_contract_step_and_advance(model_blade_model):
     assert s.status == "running" and s.t == 0.0 and s.contact == FREE
     ok, msg = s.step()
     assert ok and s.t == pytest.approx(s.dt) and s.n_steps == 1
-    ok, msg = s.advance_to(0.05)
-    assert ok and s.t == 0.05 and s.contact == DROOP and s.n_contacts == 1
+    ok, msg = s.advance_to(0.026)  # on the stop after the first contact (at 0.0246 s; release at 0.028 s)
+    assert ok and s.t == 0.026 and s.contact == DROOP and s.n_contacts == 1
     out = s.outputs()
     for k in ("hinge_angle", "tip_deflection", "tip_velocity", "strain", "contact", "stop_moment", "mechanical"):
         assert k in out

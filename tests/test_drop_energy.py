@@ -74,11 +74,14 @@ def test_exact_dissipation_matches_quadrature(model_blade_model):
     from droopstop.dynamics import ImpactSystem
     from droopstop.solvers.exact import ModalSolution
 
-    sysm = ImpactSystem(model_blade_model, "exact", 6, "modal")
+    # the hinged modes of the thesis's swap-on (the closed forms are the same for every modal method;
+    # exact's free set also has a heavily damped Ritz mode of 2500 Hz that this grid cannot resolve)
+    sysm = ImpactSystem(model_blade_model, "exact_thesis", 6, "modal")
     ph = sysm.phases[0]
     rng = np.random.default_rng(1)
-    q0, v0 = rng.standard_normal(6) * 1e-3, rng.standard_normal(6) * 1e-2
-    f1 = rng.standard_normal(6) * 1e-2
+    k = ph.n
+    q0, v0 = rng.standard_normal(k) * 1e-3, rng.standard_normal(k) * 1e-2
+    f1 = rng.standard_normal(k) * 1e-2
     sol = ModalSolution(q0, v0, ph.f, f1, ph.omega, ph.c_diag)
     s = np.linspace(0.0, 0.05, 200001)
     q, qd, iq = sol(s, integral=True)

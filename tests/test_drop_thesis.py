@@ -4,10 +4,12 @@ Two groups of runs on the model_blade preset with the measured (Table 3-4 correc
 
 * converged settings: physical space, swap_on and exact with 8 modes, swap_off with all modes;
   these must meet the published peaks and agree with one another within 5 %;
-* the thesis's own settings: swap_on with 4 modes, swap_off with 6 modes.  They meet the published
-  tip deflection, strains and snap-up; their first rebound at 5.2 deg (0.63-0.66 deg) is 0.54 deg below
-  the published 1.2 deg, just outside the 0.5 deg band, which is asserted as a known shortfall
-  (see benchmarks/PEAKS.md).
+* the thesis's mode counts: 4 for swap_on and exact (the method users get), 6 for swap_off, and 4
+  for the thesis's own swap-on algorithm (swap_on_thesis, exact_thesis).  All meet the published tip
+  deflection, strains and snap-up.  swap_on and exact with 4 modes also meet the first rebound at
+  5.2 deg; the thesis's algorithms and swap_off/6 rebound 0.63-0.66 deg there, 0.54 deg below the
+  published 1.2 deg and just outside the 0.5 deg band, which is asserted as a known shortfall (see
+  benchmarks/PEAKS.md).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from droopstop.units import DEG
 PUB = thesis_tables()["drop_tests_published_analytic_peaks"]
 CONVERGED = [("physical", None, 2e-5), ("swap_off", 49, 2e-5), ("swap_on", 8, None), ("exact", 8, None)]
 THESIS_SETTINGS = [("swap_off", 6, None), ("swap_on", 4, None), ("exact", 4, None)]
+THESIS_ALGORITHMS = [("swap_on_thesis", 4, None), ("exact_thesis", 4, None)]
+SHORTFALL = [("swap_off", 6, None), *THESIS_ALGORITHMS]
 ANGLES = ("2.6", "5.2")
 
 
@@ -29,7 +33,7 @@ ANGLES = ("2.6", "5.2")
 def runs(model_blade_model):
     out = {}
     for angle in ANGLES:
-        for method, n, dt in CONVERGED + THESIS_SETTINGS:
+        for method, n, dt in CONVERGED + THESIS_SETTINGS + THESIS_ALGORITHMS:
             r = simulate_drop(
                 model_blade_model.blade,
                 float(angle) * DEG,
@@ -74,22 +78,32 @@ def test_converged_methods_agree_within_5_percent(runs, angle):
     assert np.all(np.ptp(strains, axis=0) <= 0.05 * strains.mean(axis=0)), strains
 
 
+ALL_4 = THESIS_SETTINGS + THESIS_ALGORITHMS
+
+
 @pytest.mark.parametrize("angle", ANGLES)
-@pytest.mark.parametrize("method, n, dt", THESIS_SETTINGS, ids=[f"{m}-{n}" for m, n, _ in THESIS_SETTINGS])
+@pytest.mark.parametrize("method, n, dt", ALL_4, ids=[f"{m}-{n}" for m, n, _ in ALL_4])
 def test_thesis_settings_meet_published_peaks(runs, angle, method, n, dt):
     check_published(runs[(angle, method, n)], angle, rebound=angle == "2.6")
 
 
+@pytest.mark.parametrize("method", ["swap_on", "exact"])
+def test_swap_on_with_4_modes_meets_the_first_rebound_at_5_2_deg(runs, method):
+    p = runs[("5.2", method, 4)]
+    assert abs(p["first_rebound_deg"] - PUB["5.2_deg"]["first_rebound_deg"]) <= 0.5
+
+
 @pytest.mark.xfail(strict=True, reason="known shortfall: truncated modal impact rebounds 0.54-0.57 deg low at 5.2 deg")
-@pytest.mark.parametrize("method, n, dt", THESIS_SETTINGS, ids=[f"{m}-{n}" for m, n, _ in THESIS_SETTINGS])
-def test_thesis_settings_first_rebound_at_5_2_deg(runs, method, n, dt):
+@pytest.mark.parametrize("method, n, dt", SHORTFALL, ids=[f"{m}-{n}" for m, n, _ in SHORTFALL])
+def test_thesis_algorithms_first_rebound_at_5_2_deg(runs, method, n, dt):
     p = runs[("5.2", method, n)]
     assert abs(p["first_rebound_deg"] - PUB["5.2_deg"]["first_rebound_deg"]) <= 0.5
 
 
-def test_exact_and_swap_on_are_the_same_model(runs):
+@pytest.mark.parametrize("newmark, exact", [("swap_on", "exact"), ("swap_on_thesis", "exact_thesis")])
+def test_exact_and_newmark_are_the_same_model(runs, newmark, exact):
     for angle in ANGLES:
-        a, b = runs[(angle, "swap_on", 4)], runs[(angle, "exact", 4)]
+        a, b = runs[(angle, newmark, 4)], runs[(angle, exact, 4)]
         assert a["max_down_tip_over_L"] == pytest.approx(b["max_down_tip_over_L"], rel=2e-3)
         np.testing.assert_allclose(a["max_strain"], b["max_strain"], rtol=5e-3)
 

@@ -52,7 +52,9 @@ def test_a_new_method_is_one_class_and_one_registry_line(renamed_physical, model
 
 
 def test_the_registry_lists_its_methods_and_refuses_others():
-    assert list(METHODS)[:5] == ["physical", "swap_off", "swap_on", "swap_on_incorrect", "exact"]
+    assert list(METHODS)[:7] == [
+        "physical", "swap_off", "swap_on", "swap_on_thesis", "swap_on_incorrect", "exact", "exact_thesis"
+    ]
     with pytest.raises(ValueError, match="method must be one of"):
         get_method("swap_sideways")
     with pytest.raises(ValueError, match="named subclass of Method"):

@@ -159,15 +159,14 @@ def test_flap_damping_ratio_is_lock_number_over_16():
 
 
 # ---------------------------------------------------------------------------- gravity and the droop stop
-@pytest.mark.parametrize("method, n_modes", [("physical", None), ("swap_off", 8)])
+@pytest.mark.parametrize("method, n_modes", [("physical", None), ("swap_off", 8), ("swap_on", 4), ("swap_on", 8)])
 def test_a_rigid_blade_lifts_off_the_droop_stop_where_centrifugal_balances_gravity(method, n_modes):
-    """-g / (Omega^2 (2 (R - e) / 3 + e)) = beta_DS in a slow, still-air run-up at zero pitch.
+    """-g / (Omega^2 (2 (R - e) / 3 + e)) = beta_DS in a slow, still-air run-up at zero pitch, with one
+    release and no re-contact.
 
-    Measured: physical 0.012 %, swap_off (8 modes) 0.013 % from the formula.  swap_on is not here:
-    on the stop it has only the cantilevered modes, which carry almost none of the hinge rotation
-    that measures the stop moment (that lives in the truncated penalty mode), so its quasi-static
-    lift-off is off by +1.0 % (4 modes) and +1.2 % (8 modes, with 6 re-contacts); see
-    droopstop.rotor.MODAL_ERROR."""
+    Measured: physical 0.012 %, swap_off (8 modes) 0.013 %, swap_on (4 and 8 modes) 0.012 % from the
+    formula.  (The thesis's swap-on, which decides the release on the hinge rotation of its truncated
+    cantilevered modes, is +1.0 % off with 4 modes and chatters with 8; see droopstop.rotor.)"""
     R, e, m, beta_ds, g = 5.0, 0.25, 10.0, math.radians(-2.0), 9.81
     EI = 2e7  # first cantilevered mode ~ 200 rad/s, far above the lift-off speed (~9 rad/s)
     blade = Blade.uniform(R, EI, m, 0.05, hinge_offset=e, gravity=g, droop_stop_angle=beta_ds)
@@ -179,23 +178,38 @@ def test_a_rigid_blade_lifts_off_the_droop_stop_where_centrifugal_balances_gravi
     assert h.status == "finished", h.message
     releases = [ev for ev in h.events if ev.kind == "release"]
     assert len(releases) == 1 and not [ev for ev in h.events if ev.kind == "contact"]
-    assert ramp * releases[0].t == pytest.approx(omega_lift, rel=0.01)
+    assert ramp * releases[0].t == pytest.approx(omega_lift, rel=0.005 if method == "swap_on" else 0.01)
 
 
-def test_still_air_run_up_of_the_h46_sits_on_the_stop_then_lifts_off_once():
-    """swap_off (hinged modes on and off the stop): one release, at 11.48 s as in physical space
-    (measured 11.477 s against 11.482 s).  swap_on chatters at lift-off (see droopstop.rotor)."""
+@pytest.fixture(scope="module")
+def still_air_run_ups():
+    """Still-air run-ups of the H-46 preset to 40 %NR in 12 s: physical space (1e-4 s) and the methods."""
     from droopstop.presets import get_preset, rotor_defaults
 
     blade = get_preset("h46_blade")
-    unit = build_unit(blade, method="swap_off", initial="rest", flap_stop=True, aero=dict(chord=0.4635))
     nr = rotor_defaults("h46_blade")["nominal_speed"]
-    run = RotorRun(unit, nr, schedule=StopSchedule(retract=False))
-    h = run.history(12.0, 5e-3, lambda t: RotorInputs(0.40 * nr * t / 12.0))
-    assert h.status == "finished", h.message
+    out = {}
+    for method, n, dt in (("physical", None, 1e-4), ("swap_off", 6, None), ("swap_on", 4, None)):
+        unit = build_unit(blade, method=method, n_modes=n, initial="rest", flap_stop=True, aero=dict(chord=0.4635),
+                          dt=dt)
+        run = RotorRun(unit, nr, schedule=StopSchedule(retract=False))
+        out[method] = run.history(12.0, 5e-3, lambda t: RotorInputs(0.40 * nr * t / 12.0))
+    return blade, out
+
+
+@pytest.mark.parametrize("method", ["swap_off", "swap_on"])
+def test_still_air_run_up_of_the_h46_sits_on_the_stop_then_lifts_off_once(still_air_run_ups, method):
+    """One release and no re-contact, within 1 % of physical space (measured: physical 11.4822 s,
+    swap_on/4 11.4822 s, swap_off/6 11.477 s; the thesis's swap-on/4 5.5 % early, with 7 re-contacts)."""
+    blade, runs = still_air_run_ups
+    h, ref = runs[method], runs["physical"]
+    for run in (h, ref):
+        assert run.status == "finished", run.message
     kinds = [(ev.kind, ev.stop) for ev in h.events]
     assert kinds == [("release", "droop")], kinds  # no chatter before, no spurious contacts after
+    assert [(ev.kind, ev.stop) for ev in ref.events] == [("release", "droop")]
     lift = h.events[0].t
+    assert lift == pytest.approx(ref.events[0].t, rel=0.01)
     on = h["t"] < lift
     assert np.all(h["status"][on] == DROOP)
     assert np.abs(h["hinge_angle"][on] - blade.droop_stop_angle).max() < math.radians(1e-3)
@@ -280,8 +294,9 @@ def test_the_exact_method_refuses_rotation_with_a_reason():
 
 def test_modal_methods_in_an_engagement():
     """The measured errors of droopstop.rotor.MODAL_ERROR hold (within 1.5x, they are pointwise
-    maxima over 10 s): physical space at 2e-4 s as the reference (converged to 2e-4 of the hinge
-    angle), swap_on with 8 modes and swap_off with 6."""
+    maxima over 10 s): physical space at 2e-4 s as the reference (within 8.6e-5 of the tip's range
+    of physical space at 5e-5 s), swap_on with 4 modes (the acceptance: tip within 0.10 of the range;
+    measured 0.0013), swap_off with 6, and the thesis's swap-on with 4."""
     from droopstop.rotor import MODAL_ERROR
 
     kt = 1852.0 / 3600.0
@@ -295,9 +310,14 @@ def test_modal_methods_in_an_engagement():
         return h
 
     ref = run("physical", dt=2e-4)
-    for method, n in (("swap_on", 8), ("swap_off", 6)):
+    scale = {col: np.abs(ref[col]).max() for col in ("tip_deflection", "hinge_angle")}
+    for method, n in (("swap_on", 4), ("swap_off", 6), ("swap_on_thesis", 4)):
         h = run(method, n)
-        for col, key in (("tip_deflection", "tip"), ("hinge_angle", "hinge")):
-            err = np.abs(h[col] - ref[col]).max() / np.abs(ref[col]).max()
-            assert err < 1.5 * MODAL_ERROR[(method, n)][key], (method, n, key, err)
-        assert h["tip_deflection"].min() == pytest.approx(ref["tip_deflection"].min(), rel=0.03)
+        err = {key: np.abs(h[col] - ref[col]).max() / scale[col] for col, key in
+               (("tip_deflection", "tip"), ("hinge_angle", "hinge"))}
+        for key, e in err.items():
+            # the reference's own error (8.6e-5 tip, 8.7e-4 hinge) is added to the bound
+            assert e < 1.5 * MODAL_ERROR[(method, n)][key] + (1e-4 if key == "tip" else 1e-3), (method, n, key, e)
+        if method == "swap_on":
+            assert err["tip"] <= 0.10  # the acceptance of issue 14
+            assert h["tip_deflection"].min() == pytest.approx(ref["tip_deflection"].min(), rel=0.01)

@@ -706,7 +706,7 @@ class BladeCoSim:
         solver = self.solver
         x, v, (diss, loss, work) = solver.point()
         st = solver.contact
-        y = self.system.outputs(st, x, v)
+        y = self.system.outputs(st, x, v, solver.physical_load())
         _, droop_contacts, last = self._count
         strain = y["strain"]
         moment = y["stop_moment"]
@@ -794,6 +794,10 @@ class BladeCoSim:
         self.run.psi = psi
 
 
+#: solver-state arrays in the coordinates of the state's contact status: key -> multiple of its size
+_PHASE_SIZED = {"z": 3, "x0": 1, "v0": 1}
+
+
 def _check_solver_state(solver, sol) -> None:
     """Structural validation of a solver state against the live solver (types, shapes, finiteness)."""
     if not isinstance(sol, dict):
@@ -803,11 +807,19 @@ def _check_solver_state(solver, sol) -> None:
     extra = sorted(set(sol) - set(ref))
     if missing or extra:
         raise ValueError(f"solver state keys differ: missing {missing}, unexpected {extra}")
+    phases = solver.system.phases
+    contact = sol["contact"]
+    if isinstance(contact, bool) or not isinstance(contact, (int, np.integer)) or int(contact) not in phases:
+        raise ValueError(f"solver state contact status {contact!r} is not one of {sorted(phases)}")
     for key, rv in ref.items():
         v = sol[key]
         if isinstance(rv, np.ndarray):
-            if not isinstance(v, np.ndarray) or v.shape != rv.shape or v.dtype != np.float64:
-                raise ValueError(f"solver state {key!r} must be a float array of shape {rv.shape}")
+            shape = rv.shape
+            if key in _PHASE_SIZED:
+                # the state is in the coordinates of its own contact status, whose size may differ
+                shape = (_PHASE_SIZED[key] * phases[int(contact)].n,)
+            if not isinstance(v, np.ndarray) or v.shape != shape or v.dtype != np.float64:
+                raise ValueError(f"solver state {key!r} must be a float array of shape {shape}")
             if not np.all(np.isfinite(v)):
                 raise ValueError(f"solver state {key!r} has non-finite values")
         elif isinstance(rv, bool) or isinstance(rv, str):

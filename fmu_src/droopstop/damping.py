@@ -115,11 +115,14 @@ class Damping:
             return cls(spec)
         raise ValueError(f"damping must be one of {DAMPING_KINDS} or a Damping, got {spec!r}")
 
-    def modal_coefficients(self, condition: str, omega: np.ndarray) -> np.ndarray:
+    def modal_coefficients(self, condition: str, omega: np.ndarray, mode_index=None) -> np.ndarray:
         """Diagonal modal damping coefficients c_r = 2 zeta_r omega_r [1/s] for modes ``omega`` [rad/s].
 
         In the hinged condition the first mode is the rigid-body rotation, so bending mode k is
-        index k; in the cantilevered condition bending mode k is index k-1.
+        index k; in the cantilevered condition bending mode k is index k-1.  ``mode_index`` (k,)
+        says which mode of the condition each of ``omega`` is (approximate modes of a reduced
+        basis; -1: none of them); by default the i-th is mode i.  A mode without a measured ratio
+        gets the proportional model's coefficient (``beyond_table='proportional'``) or none.
         """
         omega = np.asarray(omega, float)
         if self.kind == "none":
@@ -127,6 +130,8 @@ class Damping:
         if self.kind == "proportional":
             alpha, eta = self.proportional[_cond_key(condition)]
             return alpha + eta * omega**2
+        if mode_index is not None:
+            return self._indexed_coefficients(condition, omega, np.asarray(mode_index, int))
         z = np.zeros_like(omega)
         table = np.asarray(self.modal_ratios[_cond_key(condition)], float)
         first = 1 if condition == Condition.HINGED else 0
@@ -137,6 +142,19 @@ class Damping:
             alpha, eta = self.proportional[_cond_key(condition)]
             rest = omega[first + n :]
             c[first + n :] = alpha + eta * rest**2
+        return c
+
+    def _indexed_coefficients(self, condition, omega, idx):
+        table = np.asarray(self.modal_ratios[_cond_key(condition)], float)
+        first = 1 if condition == Condition.HINGED else 0
+        k = idx - first  # bending mode number - 1
+        measured = (idx >= 0) & (k < len(table))
+        z = np.where(measured & (k >= 0), table[np.clip(k, 0, max(len(table) - 1, 0))] if len(table) else 0.0, 0.0)
+        c = 2.0 * z * omega
+        rest = ~measured
+        if self.beyond_table == "proportional" and np.any(rest):
+            alpha, eta = self.proportional[_cond_key(condition)]
+            c = np.where(rest, alpha + eta * omega**2, c)
         return c
 
     def matrix(self, model: BladeModel, condition: str, basis=None) -> np.ndarray:

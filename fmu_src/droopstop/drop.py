@@ -260,7 +260,7 @@ def simulate_drop(
     snaps, ok, msg = solver.advance_through(times[1:])
     snaps.insert(0, first)
     status, message = ("finished", "") if ok else ("failed", msg)
-    rows = batch_rows(system, snaps)
+    rows = batch_rows(system, snaps, solver.loads if solver.loads.active else None)
     wall = time.perf_counter() - tic
     meta = {
         "blade": blade.name,
@@ -284,8 +284,10 @@ def simulate_drop(
     return _result(rows, solver.events, meta, status, message)
 
 
-def batch_rows(system: ImpactSystem, snaps: list) -> dict:
-    """Output columns of solver snapshots, computed per contact status in one vectorised pass."""
+def batch_rows(system: ImpactSystem, snaps: list, loads=None) -> dict:
+    """Output columns of solver snapshots, computed per contact status in one vectorised pass;
+    ``loads(t) -> (n,)``: the external load, when there is one (a stop moment from equilibrium
+    depends on it)."""
     k = len(snaps)
     t = np.array([s[0] for s in snaps])
     status = np.array([s[1] for s in snaps], dtype=int)
@@ -297,7 +299,8 @@ def batch_rows(system: ImpactSystem, snaps: list) -> dict:
         idx = np.flatnonzero(status == st)
         X = np.vstack([snaps[i][2] for i in idx])
         V = np.vstack([snaps[i][3] for i in idx])
-        out = system.batch_outputs(int(st), X, V)
+        F = None if loads is None else np.vstack([loads(snaps[i][0]) for i in idx])
+        out = system.batch_outputs(int(st), X, V, F)
         for name, val in out.items():
             if name not in cols:
                 cols[name] = np.zeros((k, n_g)) if name == "strain" else np.zeros(k)

@@ -100,6 +100,8 @@ class ImpactSystem:
             if isinstance(nm, bool) or int(nm) != nm or not 1 <= nm <= n:
                 raise ValueError(f"n_modes must be an integer in [1, {n}] (the model's DOFs), got {n_modes!r}")
             self.n_modes = int(nm)
+        #: what a method computes once per system (its bases, transfer operators), by its own keys
+        self.method_cache: dict = {}
         self.full_hinged = modes(model, Condition.HINGED)
         self.full_cant = modes(model, Condition.CANTILEVERED)
         self.gauges = np.atleast_1d(np.asarray(gauges, float))
@@ -171,16 +173,25 @@ class ImpactSystem:
     def _stop_angle(self, status: int):
         return {FREE: None, DROOP: self.beta_ds, FLAP: self.beta_fs}[status]
 
-    def _events(self, status: int, T: np.ndarray, o: np.ndarray, config: Config) -> list:
+    def _events(
+        self, status: int, T: np.ndarray, o: np.ndarray, config: Config, margin: float = 0.0, inside: bool = True
+    ) -> list:
+        """The hinge-angle gap events of a phase with coordinates w = o + T x: in FREE the contacts with
+        the extended stops (located at a penetration ``margin`` [rad]; ``inside``: the 'inside the
+        stop' rule applies), on a stop its release where the gap rises through zero."""
         e = self.model.e_beta
         row = e @ T  # beta = row . x + e . o
         b0 = float(e @ o)
         ev = []
         if status == FREE:
+            droop_off, flap_off = b0 - self.beta_ds, (None if self.beta_fs is None else self.beta_fs - b0)
+            if margin:
+                droop_off += margin
+                flap_off = None if flap_off is None else flap_off + margin
             if config.droop:
-                ev.append(GapEvent(row, b0 - self.beta_ds, True, DROOP, "contact", "droop"))
+                ev.append(GapEvent(row, droop_off, True, DROOP, "contact", "droop", inside))
             if self.flap_stop and config.flap:
-                ev.append(GapEvent(-row, self.beta_fs - b0, True, FLAP, "contact", "flap"))
+                ev.append(GapEvent(-row, flap_off, True, FLAP, "contact", "flap", inside))
         elif status == DROOP:
             ev.append(GapEvent(row, b0 - self.beta_ds, False, FREE, "release", "droop"))
         else:
@@ -221,10 +232,18 @@ class ImpactSystem:
         omitted modes (measured ~1e-4 of the drop energy).  For a method with ``energy_guard`` the
         excess is then taken out of the kinetic energy (velocity scaled down, direction kept), so a
         switch never creates energy.  The incorrect method is left as it is.
+
+        A switch that keeps the physical state (:meth:`~droopstop.methods.Method.keeps_state`, e.g.
+        swap_on's release) changes the energy by the stop's spring energy alone, which is lost; it is
+        booked so, rather than by differencing energies of the same state evaluated in two bases
+        (round-off that the stiff hub of a blade magnifies to 1e-11 of the energy).
         """
         w, wd = self.physical(src, x, v)
-        e_before = self.mechanical_energy(w, wd, src)
+        terms = self.energy_terms(w, wd, src)
+        e_before = mechanical(*terms)
         x2, v2 = self.transfer(src, dst, x, v)
+        if self.scheme.keeps_state(src, dst):
+            return x2, v2, float(self.model.hinge_angle(wd)), e_before, e_before - terms[2]
         w2, wd2 = self.physical(dst, x2, v2)
         terms = self.energy_terms(w2, wd2, dst)
         e_after, k2 = mechanical(*terms), terms[0]
@@ -239,13 +258,6 @@ class ImpactSystem:
     def physical(self, status: int, x: np.ndarray, v: np.ndarray):
         ph = self.phases[status]
         return ph.o + ph.T @ x, ph.T @ v
-
-    def stop_moment(self, status: int, w: np.ndarray) -> float:
-        """Moment of the active stop on the blade about the hinge, positive nose-up [N m]."""
-        stop = self._stop_angle(status)
-        if stop is None:
-            return 0.0
-        return float(-self.model.K_beta * (self.model.hinge_angle(w) - stop))
 
     def mechanical_energy(self, w, v, status: int) -> float:
         return mechanical(*self.energy_terms(w, v, status))
@@ -265,10 +277,11 @@ class ImpactSystem:
     def _output_ops(self, status: int) -> dict:
         """Output operators of a phase in its own coordinates z = [x, v] (2 n_s,), precomputed once.
 
-        ``L`` (7 + ng + 2 n_s, 2 n_s) stacks the rows of everything linear in z: hinge angle, tip,
+        ``L`` (nl + 2 n_s, 2 n_s) stacks the rows of everything linear in z: hinge angle, tip,
         the ng strains, the root moment, (T^T K_h o) . x, (T^T F_g) . x, hinge rate, tip velocity
-        (the ``nl`` = 7 + ng linear outputs), then KT x and MT v (KT = T^T K_h T, MT = T^T M T) for
-        the elastic and kinetic quadratic forms.
+        and, for a phase whose stop moment comes from its equations (``Phase.reaction``), that
+        moment (the ``nl`` = 7 + ng (+ 1) linear outputs), then KT x and MT v (KT = T^T K_h T,
+        MT = T^T M T) for the elastic and kinetic quadratic forms.
         """
         ph = self.phases[status]
         cache = self._ops_cache
@@ -284,37 +297,36 @@ class ImpactSystem:
             )
             on_v = np.vstack([m.e_beta @ T, m.tip_row @ T])
             Z = np.zeros
-            L = np.block(
-                [
-                    [on_x, Z((len(on_x), n))],
-                    [Z((2, n)), on_v],
-                    [T.T @ Kp @ T, Z((n, n))],
-                    [Z((n, n)), T.T @ m.M @ T],
-                ]
-            )
-            off = np.concatenate(
-                [[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [self.root_row @ o, 0.0, m.F_g @ o, 0.0, 0.0]]
-            )
+            blocks = [[on_x, Z((len(on_x), n))], [Z((2, n)), on_v]]
+            off = [[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [self.root_row @ o, 0.0, m.F_g @ o, 0.0, 0.0]]
+            if ph.reaction is not None:
+                blocks.append([ph.reaction[0][None, :], Z((1, n))])
+                off.append([ph.reaction[1]])
+            blocks += [[T.T @ Kp @ T, Z((n, n))], [Z((n, n)), T.T @ m.M @ T]]
+            L = np.block(blocks)
+            off = np.concatenate(off)
             ops = {
                 "L": np.ascontiguousarray(L),
                 "off": off,
                 "off_list": off.tolist(),
                 "ng": ng,
-                "nl": 7 + ng,
+                "nl": len(off),
                 "n": n,
                 "oKo": float(o @ Kp @ o),
                 "stop": self._stop_angle(status),
+                "reaction_load": None if ph.reaction is None else ph.reaction[2],
             }
             cache[ph.key] = ops
             if len(cache) > 3 * self._config_cache_size:
                 cache.popitem(last=False)
         return ops
 
-    def batch_outputs(self, status: int, X: np.ndarray, V: np.ndarray) -> dict:
+    def batch_outputs(self, status: int, X: np.ndarray, V: np.ndarray, loads: np.ndarray | None = None) -> dict:
         """Outputs of k states of one status, X and V of shape (k, n_s); every entry is an array (k,)
         except 'strain' (k, n_g): hinge_angle [rad], hinge_rate [rad/s], tip_deflection [m],
         tip_velocity [m/s], strain [-], stop_moment, root_moment [N m], kinetic, elastic, stop_energy,
-        gravity [J].
+        gravity, mechanical [J].  ``loads`` (k, n) [N, N m]: the physical load beyond gravity acting at
+        each state (held and external), which a stop moment from equilibrium depends on (None: zero).
 
         Row-independent and bit-identical to :meth:`outputs` of each row (see there).
         """
@@ -323,12 +335,15 @@ class ImpactSystem:
         Y, quad = self._linear_and_quadratic(ops, Zs)
         ng, nl = ops["ng"], ops["nl"]
         Y = Y[:, :nl] + ops["off"]
-        out = self._derived(ops, [Y[:, j] for j in range(nl)], quad[:, 0], quad[:, 1], np.zeros(len(Zs)))
+        lr = ops["reaction_load"]
+        extra = None if lr is None or loads is None else np.asarray(loads, float) @ lr
+        out = self._derived(ops, [Y[:, j] for j in range(nl)], quad[:, 0], quad[:, 1], np.zeros(len(Zs)), extra)
         out["strain"] = Y[:, 2 : 2 + ng]
         return out
 
-    def outputs(self, status: int, x: np.ndarray, v: np.ndarray) -> dict:
-        """Outputs of one state (x, v of shape (n_s,)) as Python floats ('strain' a list), plus the status.
+    def outputs(self, status: int, x: np.ndarray, v: np.ndarray, load: np.ndarray | None = None) -> dict:
+        """Outputs of one state (x, v of shape (n_s,)) as Python floats ('strain' a list), plus the
+        status; ``load`` (n,): the physical load beyond gravity acting now (see :meth:`batch_outputs`).
 
         Bit-identical to the same state's row of :meth:`batch_outputs`: the sums are the same einsum
         calls (einsum runs its own loops, not BLAS, whose kernels depend on the number of rows), and
@@ -340,7 +355,9 @@ class ImpactSystem:
         ng = ops["ng"]
         cols = [y + o for y, o in zip(Y[0, : ops["nl"]].tolist(), ops["off_list"])]
         qx, qv = quad[0].tolist()
-        out = self._derived(ops, cols, qx, qv, 0.0)
+        lr = ops["reaction_load"]
+        extra = None if lr is None or load is None else float(lr @ load)
+        out = self._derived(ops, cols, qx, qv, 0.0, extra)
         out["strain"] = cols[2 : 2 + ng]
         out["status"] = status
         return out
@@ -354,13 +371,20 @@ class ImpactSystem:
         quad = np.einsum("kci,kci->kc", Zs.reshape(k, 2, n), Y[:, q:].reshape(k, 2, n), optimize=False)
         return Y, quad
 
-    def _derived(self, ops, cols, qx, qv, zero) -> dict:
-        """Outputs from the linear columns and quadratic forms: the same code on arrays or floats."""
+    def _derived(self, ops, cols, qx, qv, zero, reaction_load=None) -> dict:
+        """Outputs from the linear columns and quadratic forms: the same code on arrays or floats
+        (``reaction_load``: the load's part of a stop moment from equilibrium, or None)."""
         ng = ops["ng"]
         beta = cols[0]
         stop = ops["stop"]
         if stop is None:
             moment, st = zero, zero * 1.0  # two objects, not one array under two names
+        elif ops["reaction_load"] is not None:
+            # the stop moment from the phase's equations (a rigid stop has no spring energy)
+            moment = cols[7 + ng] if reaction_load is None else cols[7 + ng] + reaction_load
+            KB = self.model.K_beta
+            rel = beta - stop
+            st = 0.5 * KB * rel * rel
         else:
             KB = self.model.K_beta
             rel = beta - stop

@@ -33,14 +33,36 @@ Governing equations, per method (x its coordinates, w = o + T x the physical DOF
 
 from __future__ import annotations
 
-import numpy as np
+import math
 
+import numpy as np
+from scipy.linalg import eigh, null_space
+
+from .events import GapEvent
 from .model import Condition
-from .phase import CONDITION_OF, FREE, Phase
+from .phase import CONDITION_OF, DROOP, FREE, Phase
 from .solvers.exact import ExactModalSolver
 from .solvers.newmark import NewmarkSolver
 
-__all__ = ["Method", "METHODS", "register", "get_method", "Physical", "SwapOff", "SwapOn", "SwapOnIncorrect", "Exact"]
+__all__ = [
+    "Method",
+    "METHODS",
+    "register",
+    "get_method",
+    "Physical",
+    "SwapOff",
+    "SwapOn",
+    "SwapOnThesis",
+    "SwapOnIncorrect",
+    "Exact",
+    "ExactThesis",
+    "CONTACT_MARGIN",
+]
+
+EPS = float(np.finfo(float).eps)
+#: penetration [rad] at which swap_on locates a contact (module docstring): far below anything
+#: physical (the penalty spring's static compression is 1e-6 rad) and far above round-off (1e-17)
+CONTACT_MARGIN = 1e-12
 
 #: name -> method class; the order is the order users see them listed in
 METHODS: dict = {}
@@ -62,6 +84,19 @@ def get_method(name) -> type:
     if cls is None:
         raise ValueError(f"method must be one of {tuple(METHODS)}, got {name!r}")
     return cls
+
+
+#: a mode of a reduced basis is taken for a mode of the full model when their mass-weighted MAC
+#: (phi_i^T M phi_j)^2 of the two mass-normalised shapes is at least this
+MATCH_MAC = 0.9
+
+
+def _match(T, Phi, M) -> np.ndarray:
+    """For each column of T (n, k), the index of the column of Phi (n, p) it is a mode of (the
+    largest mass-weighted MAC, if >= MATCH_MAC), else -1 (k,)."""
+    mac = (T.T @ (M @ Phi)) ** 2
+    best = np.argmax(mac, axis=1)
+    return np.where(mac[np.arange(len(best)), best] >= MATCH_MAC, best, -1)
 
 
 class Method:
@@ -159,6 +194,11 @@ class Method:
         return float(max(system.basis_h.omega[-1], system.basis_c.omega[-1]))
 
     # ------------------------------------------------------------------ coordinates
+    def keeps_state(self, src: int, dst: int) -> bool:
+        """The switch from ``src`` to ``dst`` keeps the physical state (displacement and velocity)
+        exactly, up to round-off (see :meth:`~droopstop.dynamics.ImpactSystem.switch`)."""
+        return False
+
     def transfer(self, system, src: int, dst: int, x, v):
         """Coordinates after switching from ``src`` to ``dst`` (default: unchanged)."""
         return x, v
@@ -208,12 +248,15 @@ class SwapOff(Method):
         return float(system.basis_h.omega[-1])
 
 
-class SwapOn(Method):
-    name = "swap_on"
-    description = "modal, hinged modes in flight and cantilevered modes on a stop, re-projected at a switch"
+class SwapOnThesis(Method):
+    name = "swap_on_thesis"
+    description = (
+        "the thesis's swap-on: hinged modes in flight, cantilevered modes on a stop (penalty spring), amplitudes "
+        "re-projected at a switch (eq. 2.42, 2.44)"
+    )
     default_modes = 4
     energy_guard = True
-    preference = 0
+    preference = 9  # kept to reproduce the thesis; swap_on is the accurate method
 
     def phase(self, system, status, config):
         if status == FREE:
@@ -229,7 +272,7 @@ class SwapOn(Method):
         return x2, v2
 
 
-class SwapOnIncorrect(SwapOn):
+class SwapOnIncorrect(SwapOnThesis):
     name = "swap_on_incorrect"
     description = "THE WRONG historical swap: amplitudes copied unchanged at a switch (thesis Fig. 2-4 top)"
     energy_guard = False
@@ -240,6 +283,143 @@ class SwapOnIncorrect(SwapOn):
         return x.copy(), v.copy()
 
 
+class SwapOn(Method):
+    """The swap-on of this tool: both mode sets from one Craig-Bampton basis, a rigid stop whose moment
+    comes from the equations of motion (module docstring, 'swap_on')."""
+
+    name = "swap_on"
+    description = (
+        "modal: the hinged and cantilevered mode sets of one Craig-Bampton basis (cantilevered modes, the hinge's "
+        "rigid rotation, a modal-truncation-augmentation vector), a rigid stop, its moment from equilibrium"
+    )
+    default_modes = 4
+    energy_guard = True
+    preference = 0
+    augmentation = 3
+
+    @staticmethod
+    def basis(system) -> dict:
+        """The shared basis and its two mode sets, built once per system (module docstring).
+
+        Returns {'V': (n, m) M-orthonormal basis, 'c': V^T e (m,), 'Tf', 'omega_f': the m free modes
+        (n, m) and their frequencies [rad/s], 'Ts', 'omega_s': the m - 1 modes with the hinge locked,
+        'u': V c / c.c (n,), the stop moment's weights (lambda = u . (K w - F))}."""
+        got = system.method_cache.get("craig_bampton")
+        if got is not None:
+            return got
+        m = system.model
+        M = m.M
+        r = m.rigid_rotation(1.0)
+        vectors = [r, *system.full_cant.phi[:, : system.n_modes].T]
+        cols: list = []
+
+        def add(a):
+            # M-Gram-Schmidt, twice; a vector whose new part is below 1e-8 of it adds nothing
+            u = a.copy()
+            for _ in range(2):
+                for q in cols:
+                    u = u - q * float(q @ (M @ u))
+            nu, na = math.sqrt(float(u @ (M @ u))), math.sqrt(float(a @ (M @ a)))
+            if nu > 1e-8 * na:
+                cols.append(u / nu)
+                return True
+            return False
+
+        for a in vectors:
+            add(a)
+        # the modal-truncation-augmentation vectors: the static response of the blade on the stop to
+        # the inertia load of its arrested rigid rotation (Dickens, Nakagawa & Wittbrodt 1997), then
+        # (augmentation > 1) to the inertia load of the previous vector (a block Krylov sequence)
+        load = M @ r
+        for _ in range(SwapOn.augmentation):
+            if not add(np.linalg.solve(m.K_c, load)):
+                break
+            load = M @ cols[-1]
+        V = np.column_stack(cols)
+        KV = V.T @ m.K_h @ V
+        KV = 0.5 * (KV + KV.T)
+        c = V.T @ m.e_beta
+        lam_f, Qf = eigh(KV)
+        # the hinged rigid-body eigenvalue is exactly zero (eigh gives it to within its round-off)
+        if lam_f[0] <= lam_f.size * EPS * lam_f[-1]:
+            lam_f[0] = 0.0
+        N = null_space(c[None, :])  # the coordinates of V with the hinge locked: c . q = 0
+        lam_s, Qs = eigh(N.T @ KV @ N)
+        Tf, Ts = V @ Qf, V @ (N @ Qs)
+        for T in (Tf, Ts):  # deterministic signs: tip displacement positive (else the largest entry)
+            ref = T.T @ m.tip_row
+            big = T[np.argmax(np.abs(T), axis=0), np.arange(T.shape[1])]
+            T *= np.where(np.abs(ref) > 1e-12 * np.abs(T).max(axis=0), np.sign(ref), np.sign(big))
+        got = {
+            "V": V,
+            "c": c,
+            "Tf": Tf,
+            "omega_f": np.sqrt(np.maximum(lam_f, 0.0)),
+            "index_f": _match(Tf, system.full_hinged.phi, M),
+            "Ts": Ts,
+            "omega_s": np.sqrt(np.maximum(lam_s, 0.0)),
+            "index_s": _match(Ts, system.full_cant.phi, M),
+            "u": V @ c / float(c @ c),
+        }
+        system.method_cache["craig_bampton"] = got
+        return got
+
+    def phase(self, system, status, config):
+        m = system.model
+        B = self.basis(system)
+        if status == FREE:
+            T, om = B["Tf"], B["omega_f"]
+            c = system.damping.modal_coefficients(Condition.HINGED, om, B["index_f"])
+            zero = np.zeros(m.n_dof)
+            # contacts are exact switches: no 'inside the stop' rule; a contact is located at a
+            # penetration of CONTACT_MARGIN, so that a blade just released (beta = beta_stop to
+            # round-off, rate and acceleration zero) does not touch the stop again at once
+            events = system._events(status, T, zero, config, margin=CONTACT_MARGIN, inside=False)
+            return Phase(FREE, np.eye(len(om)), np.diag(c), np.diag(om**2), T.T @ m.F_g, T, zero, events, True,
+                         None, omega=om, c_diag=c)
+        stop = system._stop_angle(status)
+        T, om = B["Ts"], B["omega_s"]
+        o = m.rigid_rotation(stop)
+        c = system.damping.modal_coefficients(CONDITION_OF[status], om, B["index_s"])
+        # no stop spring on the locked hinge: K = T^T K_h T = diag(omega_s^2), f = T^T (F_g - K_h o)
+        f = T.T @ (m.F_g - m.K_h @ o)
+        # the stop moment on the blade (positive nose-up), lambda = u . (K(Omega) w - F_g - F):
+        # w = o + T x, F the physical load held over the step
+        u = B["u"]
+        K = m.K_h if config.omega == 0 else m.K_h + config.omega * config.omega * m.K_G
+        row, off = (u @ K) @ T, float(u @ (K @ o - m.F_g))
+        reaction = (row, off, -u)
+        # release when the stop would have to pull: the droop stop's moment falls through zero, the
+        # flap stop's rises through zero (g in radians of an equivalent spring K_beta)
+        sign = 1.0 if status == DROOP else -1.0
+        kb = m.K_beta
+        ev = GapEvent(-sign * row / kb, -sign * off / kb, False, FREE, "release",
+                      "droop" if status == DROOP else "flap", inside=False, load_row=sign * u / kb)
+        return Phase(status, np.eye(len(om)), np.diag(c), np.diag(om**2), f, T, o, [ev], True, stop, omega=om,
+                     c_diag=c, reaction=reaction)
+
+    def omega_max(self, system):
+        # the modes with the hinge locked include the augmentation's (the highest that carries the
+        # impact); the free set's last mode, the augmentation seen with the hinge free, is not
+        # resolved by the rule step (benchmarks/bench_swap_on.py: the drop peaks change < 1 %)
+        return float(self.basis(system)["omega_s"].max())
+
+    def keeps_state(self, src, dst):
+        return dst == FREE  # a release: the locked set lies in the free set
+
+    def transfer(self, system, src, dst, x, v):
+        # both mode sets span the same basis: a release is exact, a contact the M-orthogonal
+        # projection on the locked hinge (a plastic impact of the hinge; energy is only lost)
+        key = ("transfer", src, dst)
+        op = system.method_cache.get(key)
+        if op is None:
+            a, b = system.phases[src], system.phases[dst]
+            PT = b.T.T @ system.model.M
+            op = system.method_cache[key] = (PT @ a.T, PT @ (a.o - b.o))
+        P, p0 = op
+        return P @ x + p0, P @ v
+
+
 class Exact(SwapOn):
     name = "exact"
     description = "the swap_on phases in closed form between events (event-driven, no time step)"
@@ -247,8 +427,20 @@ class Exact(SwapOn):
     aerodynamics = False
     time_step = False
     solver = ExactModalSolver
+    preference = 9
     refusal = "has closed forms for the non-rotating modal phases without aerodynamics only"
 
 
-for _cls in (Physical, SwapOff, SwapOn, SwapOnIncorrect, Exact):
+class ExactThesis(SwapOnThesis):
+    name = "exact_thesis"
+    description = "the swap_on_thesis phases in closed form between events (event-driven, no time step)"
+    rotation = False
+    aerodynamics = False
+    time_step = False
+    solver = ExactModalSolver
+    preference = 9
+    refusal = Exact.refusal
+
+
+for _cls in (Physical, SwapOff, SwapOn, SwapOnThesis, SwapOnIncorrect, Exact, ExactThesis):
     register(_cls)

@@ -22,25 +22,26 @@ method's coordinates (see :mod:`droopstop.dynamics`)::
 Modal methods at varying Omega use the fixed non-rotating bases with the projected, coupled
 Omega^2 Phi^T K_G Phi (:mod:`droopstop.dynamics`): the rotor speed changes no basis and needs no
 re-projection, and up to 30 %NR the centrifugal stiffness is at most 9 % of its full-speed value.
-Measured against physical space (Newmark at 5e-5 s, converged: 1e-4 s differs by 2e-5 in the tip
-and 2e-4 in the hinge angle) over a 10 s H-46 engagement from rest on the stop (0 -> 30 %NR, 40 kt
-headwind, 3 deg collective, 5 ms intervals; tests/test_rotation.py), as max over time of
-|modal - physical| / max |physical| (:data:`MODAL_ERROR`):
+Measured against physical space (Newmark at 5e-5 s, converged: 2e-4 s differs by 8.6e-5 in the tip
+and 8.7e-4 in the hinge angle) over a 10 s H-46 engagement from rest on the stop (0 -> 30 %NR,
+40 kt headwind, 3 deg collective, 5 ms intervals; tests/test_rotation.py), as max over time of
+|modal - physical| / max |physical| (:data:`MODAL_ERROR`; benchmarks/bench_methods.py):
 
-    method         tip    hinge  stop contacts (physical: 7)  wall time (physical 1e-4 s: 19 s)
-    swap_on  4     0.40   1.83    5                           0.6 s
-    swap_on  8     0.054  0.20    7                           0.9 s
-    swap_off 6     0.025  0.087  26 (chatter)                 1.0 s
-    swap_off 12    0.017  0.062  12                           1.5 s
+    method              tip      hinge   stop contacts (physical: 7)   wall time (physical 5e-5 s: 27 s)
+    swap_on  4          0.0013   0.018   8                             0.40 s
+    swap_on  8          <1e-4    3e-4    7                             0.50 s
+    swap_off 6          0.025    0.087   26 (chatter)                  0.36 s
+    swap_off 12         0.017    0.062   12                            0.84 s
+    swap_on_thesis 4    0.40     1.83    5                             0.28 s
+    swap_on_thesis 8    0.054    0.20    7                             0.38 s
 
-The pointwise errors are dominated by when contacts and releases happen, not by the basis: on the
-stop swap_on has only cantilevered modes, which carry almost none of the hinge rotation that
-measures the stop moment (it is in the truncated penalty mode), so its releases come early (in a
-still-air run-up it lifts off at 0.36 NR instead of 0.38 NR and chatters; 8 modes: 0.380 NR, one
-re-contact).  swap_off keeps the hinged modes on the stop and lifts off where physical space does,
-but its penalty spring in few modes chatters in repeated impacts.  The thesis's drop tests are
-unaffected (they do not depend on any of this).  For engagements: swap_on with 8 modes, or
-physical space for reference results.
+swap_on (:class:`droopstop.methods.SwapOn`) takes both mode sets from one basis and treats the
+stop as rigid with its moment from the equations of motion, so it releases where physical space
+does (a still-air run-up lifts off at 11.4822 s, as physical space, with no re-contact).  The
+thesis's swap-on (swap_on_thesis) decides releases on the hinge rotation of the truncated
+cantilevered modes, which carry almost none of it: its releases come early and chatter.  swap_off
+keeps the hinged modes on the stop and lifts off where physical space does, but its penalty
+spring in few modes chatters in repeated impacts.
 """
 
 from __future__ import annotations
@@ -55,13 +56,16 @@ from .dynamics import Config
 
 __all__ = ["StopSchedule", "RotorInputs", "RotorRun", "RotorHistory", "MODAL_ERROR"]
 
-#: max over time of |modal - physical| / max |physical| in a 10 s H-46 engagement (module docstring;
-#: measured 2026-12-14, checked by tests/test_rotation.py::test_modal_methods_in_an_engagement)
+#: max over time of |modal - physical| / max |physical| in a 10 s H-46 engagement against physical
+#: space at 5e-5 s (module docstring; measured 2026-12-15, checked by
+#: tests/test_rotation.py::test_modal_methods_in_an_engagement)
 MODAL_ERROR = {
-    ("swap_on", 4): {"tip": 0.40, "hinge": 1.83},
-    ("swap_on", 8): {"tip": 0.054, "hinge": 0.20},
+    ("swap_on", 4): {"tip": 0.0013, "hinge": 0.018},
+    ("swap_on", 8): {"tip": 1e-4, "hinge": 3e-4},
     ("swap_off", 6): {"tip": 0.025, "hinge": 0.087},
     ("swap_off", 12): {"tip": 0.017, "hinge": 0.062},
+    ("swap_on_thesis", 4): {"tip": 0.40, "hinge": 1.83},
+    ("swap_on_thesis", 8): {"tip": 0.054, "hinge": 0.20},
 }
 
 
@@ -201,7 +205,7 @@ class RotorRun:
     def _row(self):
         solver, system = self.unit.solver, self.unit.system
         x, v, (diss, loss, work) = solver.point()
-        y = system.outputs(solver.contact, x, v)
+        y = system.outputs(solver.contact, x, v, solver.physical_load())
         mech = y["mechanical"]
         return (
             solver.t,

@@ -425,10 +425,19 @@ class ImpactSolver:
                 return ev.t
         return float("nan")
 
+    def physical_load(self):
+        """The physical load beyond gravity acting now (n,) [N, N m]: the held load plus the external
+        load at the current time, or None when there is neither."""
+        f = self.f_held
+        if self.loads.active:
+            fe = self.loads(self.t)
+            f = fe if f is None else f + fe
+        return f
+
     def outputs(self) -> dict:
         """Current outputs (see :meth:`ImpactSystem.outputs`) plus time and energy bookkeeping."""
         x, v = self._state_xv()
-        out = self.system.outputs(self.contact, x, v)
+        out = self.system.outputs(self.contact, x, v, self.physical_load())
         diss, loss, work = self._books()
         out["t"] = self.t
         out["contact"] = self.contact != FREE

@@ -243,20 +243,24 @@ class ExactModalSolver(ImpactSolver):
         self.seg_end = np.inf
         f0 = ph.f.copy()
         f1 = np.zeros_like(f0)
+        #: the physical external load over the segment, F(tau + s) = F0 + F1 s (None: no loads)
+        self._load_seg = None
         if self.loads.table is not None:
             times, values = self.loads.table
             Tt = ph.T.T
             if self.tau < times[0]:
-                f0 += Tt @ values[0]
+                F0, F1 = values[0], None
                 self.seg_end = float(times[0])
             elif self.tau >= times[-1]:
-                f0 += Tt @ values[-1]
+                F0, F1 = values[-1], None
             else:
                 k = int(np.searchsorted(times, self.tau, side="right") - 1)
-                slope = (values[k + 1] - values[k]) / (times[k + 1] - times[k])
-                f0 += Tt @ (values[k] + (self.tau - times[k]) * slope)
-                f1 = Tt @ slope
+                F1 = (values[k + 1] - values[k]) / (times[k + 1] - times[k])
+                F0 = values[k] + (self.tau - times[k]) * F1
+                f1 = Tt @ F1
                 self.seg_end = float(times[k + 1])
+            f0 += Tt @ F0
+            self._load_seg = (F0, F1)
         self.f0, self.f1 = f0, f1
         self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag)
         self._window = None  # cached ((searched, w_end), hit) of the current search window
@@ -285,9 +289,21 @@ class ExactModalSolver(ImpactSolver):
         return float(np.sum(diss)), float(np.sum(work))
 
     # ------------------------------------------------------------------ event search
+    def _event_load(self, ev) -> tuple[float, float]:
+        """(l0, l1): the load's part of the event's gap over the segment, l0 + l1 s."""
+        if ev.load_row is None or self._load_seg is None:
+            return 0.0, 0.0
+        F0, F1 = self._load_seg
+        return float(ev.load_row @ F0), 0.0 if F1 is None else float(ev.load_row @ F1)
+
     def _gap_fn(self, ev):
+        l0, l1 = self._event_load(ev)
+
         def g(s):
-            q, _ = self._eval(np.atleast_1d(s))
+            s = np.atleast_1d(s)
+            q, _ = self._eval(s)
+            if l0 or l1:
+                return q @ ev.row + ev.off + (l0 + l1 * s)
             return q @ ev.row + ev.off
 
         return g
@@ -355,6 +371,10 @@ class ExactModalSolver(ImpactSolver):
         q, qd = self._eval(s)
         gv = q @ ev.row + ev.off
         dv = qd @ ev.row
+        l0, l1 = self._event_load(ev)
+        if l0 or l1:
+            gv = gv + (l0 + l1 * s)
+            dv = dv + l1
         if s[0] == 0.0:
             gv[0] = g_start
         ga, gb = gv[:-1], gv[1:]

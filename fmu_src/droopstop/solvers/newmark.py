@@ -145,6 +145,17 @@ class NewmarkSolver(ImpactSolver):
         self.contact = status
         self.z = np.concatenate([x, v, a])
 
+    def _event_load(self, ev, t: float) -> float:
+        """load_row . F of an event whose gap depends on the load (0 otherwise): F the held load and
+        the external load at time t [s]."""
+        lr = ev.load_row
+        if lr is None:
+            return 0.0
+        out = 0.0 if self.f_held is None else float(lr @ self.f_held)
+        if self.loads.active:
+            out += float(lr @ self.loads(t))
+        return out
+
     def _hold_impl(self):
         # the equilibrium acceleration changes with the load (and with the phase matrices)
         self._held_gen = {}
@@ -348,6 +359,9 @@ class NewmarkSolver(ImpactSolver):
             for e, ev in enumerate(ph.events):
                 b = 2 * (m + 1) * e
                 G, D = gd[b : b + m + 1], gd[b + m + 1 : b + 2 * (m + 1)]
+                if ev.load_row is not None:
+                    lo = self._event_load(ev, self.t)
+                    G = [gk + lo for gk in G]
                 if first_hit(ev, G[1:], D[1:], G[0], D[0], h, m) < m:
                     return False
         u = y[r : r + n_u]
@@ -384,9 +398,10 @@ class NewmarkSolver(ImpactSolver):
         j = m
         for ev in ph.events:
             # a block is a handful of steps: scan the gap and its rate as Python floats
-            G = (X @ ev.row + ev.off).tolist()
+            lo = self._event_load(ev, self.t)  # blocks run without external loads: a constant
+            G = (X @ ev.row + (ev.off + lo)).tolist() if lo else (X @ ev.row + ev.off).tolist()
             D = (V @ ev.row).tolist()
-            gp = float(ev.row @ z0[:n]) + ev.off
+            gp = float(ev.row @ z0[:n]) + ev.off + lo
             j = first_hit(ev, G, D, gp, float(ev.row @ z0[n : 2 * n]), h, j)
         if j == 0:
             return 0
@@ -604,17 +619,19 @@ class NewmarkSolver(ImpactSolver):
         self.z = z1
         self.t = self.t + h
 
-    @staticmethod
-    def _gap(ev, x):
-        return float(ev.row @ x) + ev.off
+    def _gap(self, ev, x, t: float) -> float:
+        """The event's gap at coordinates x and time t [s]."""
+        g = float(ev.row @ x) + ev.off
+        return g + self._event_load(ev, t) if ev.load_row is not None else g
 
     def _first_event(self, ph, z0, z1, h):
         """Earliest event in (0, h]: (event, h*, z*, f_ext*) or None."""
         n = ph.n
         best = None
+        t0 = self.t
         for ev in ph.events:
-            g0 = self._gap(ev, z0[:n])
-            g1 = self._gap(ev, z1[:n])
+            g0 = self._gap(ev, z0[:n], t0)
+            g1 = self._gap(ev, z1[:n], t0 + h)
             bracket = None
             inside = inside_hit(ev, g0, float(ev.row @ z0[n : 2 * n]), g1, float(ev.row @ z1[n : 2 * n]))
             if inside is not False:
@@ -635,7 +652,7 @@ class NewmarkSolver(ImpactSolver):
                 s = hermite_dip(g0, g1, d0, d1, ev.falling)
                 if s is not None:
                     zs, _ = self._trial(self.contact, z0, self.t, s * h, cache=False)
-                    if fired(ev.falling, g0, self._gap(ev, zs[:n])):
+                    if fired(ev.falling, g0, self._gap(ev, zs[:n], t0 + s * h)):
                         bracket = (0.0, s * h)
             if bracket is None:
                 continue
@@ -658,12 +675,15 @@ class NewmarkSolver(ImpactSolver):
         sl = slice(0, n) if which == "gap" else slice(n, 2 * n)
         off = ev.off if which == "gap" else 0.0
         falling = ev.falling if which == "gap" else True
+        loaded = which == "gap" and ev.load_row is not None
 
         def gap(hh):
             if hh <= 0.0:
-                return float(ev.row @ z0[sl]) + off
+                g = float(ev.row @ z0[sl]) + off
+                return g + self._event_load(ev, t0) if loaded else g
             zz, _ = self._trial(self.contact, z0, t0, hh, cache=False)
-            return float(ev.row @ zz[sl]) + off
+            g = float(ev.row @ zz[sl]) + off
+            return g + self._event_load(ev, t0 + hh) if loaded else g
 
         lo, hi = bracket
         g0 = gap(0.0)
