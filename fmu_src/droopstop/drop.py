@@ -31,6 +31,7 @@ from .model import BladeModel
 __all__ = [
     "DropResult",
     "drop_peaks",
+    "MAIN_REBOUND_WINDOW_S",
     "simulate_drop",
     "make_solver",
     "initial_state",
@@ -158,6 +159,10 @@ class DropResult:
         )
 
 
+#: the main rebound is the highest hinge angle within this time after the first contact [s]
+MAIN_REBOUND_WINDOW_S = 0.15
+
+
 def drop_peaks(t, beta, tip, strain, length, first_contact, n_contacts, beta_ds=0.0, rebound_threshold_deg=0.1):
     """Peak quantities the thesis reports (normalised by L where it does), from histories on an output
     grid: t (k,) [s], hinge angle beta (k,) [rad], tip deflection (k,) [m], strain (k, n_g) [-].
@@ -165,6 +170,9 @@ def drop_peaks(t, beta, tip, strain, length, first_contact, n_contacts, beta_ds=
     Rebounds are the excursions of the hinge above the droop stop after the first contact that
     exceed ``rebound_threshold_deg`` (the micro-bounces of the stiff penalty spring are not
     rebounds one can see in Fig. 4-8); each is reported as (time [s], peak angle above the stop [deg]).
+    The main rebound (``main_rebound_deg``, ``main_rebound_time_s``) is the highest hinge angle above
+    the stop within ``MAIN_REBOUND_WINDOW_S`` after the first contact: a converged drop chatters by
+    about 0.1 deg right after the first contact, and the rebound the thesis reports comes after it.
     """
     t, beta, tip = (np.asarray(a, float) for a in (t, beta, tip))
     strain = np.asarray(strain, float).reshape(len(t), -1) if np.size(strain) else np.zeros((len(t), 0))
@@ -190,6 +198,12 @@ def drop_peaks(t, beta, tip, strain, length, first_contact, n_contacts, beta_ds=
         i = a + int(np.argmax(rel[a:b]))
         rebounds.append((float(t[i]), float(rel[i])))
     out["rebounds_deg"] = rebounds
+    window = after & (t <= (first_contact + MAIN_REBOUND_WINDOW_S if np.isfinite(first_contact) else -np.inf))
+    if window.any():
+        k = int(np.argmax(np.where(window, rel, -np.inf)))
+        out["main_rebound_deg"], out["main_rebound_time_s"] = float(rel[k]), float(t[k])
+    else:
+        out["main_rebound_deg"], out["main_rebound_time_s"] = 0.0, float("nan")
     out["first_rebound_deg"] = rebounds[0][1] if rebounds else 0.0
     out["first_rebound_time_s"] = rebounds[0][0] if rebounds else float("nan")
     out["second_rebound_deg"] = rebounds[1][1] if len(rebounds) > 1 else 0.0
