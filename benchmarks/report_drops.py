@@ -35,22 +35,24 @@ def convergence(model) -> str:
         "24 elements, measured modal damping, maximum strain at x/L = 0.20 over 0.5 s, each method with its "
         f"thesis time-step rule.  Reference: exact event-driven method with 16 modes, {ref:.1f} microstrain.",
         "",
-        "| modes | swap_on [ue] | error | exact [ue] | error | swap_off [ue] | error | swap_off dt [s] |",
-        "|---|---|---|---|---|---|---|---|",
+        "| modes | swap_on [ue] | error | exact [ue] | error | swap_off [ue] | error | swap_off dt [s] | "
+        "swap_on_thesis [ue] | error |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    errs = {"swap_on": {}, "swap_off": {}}
+    errs = {"swap_on": {}, "swap_off": {}, "swap_on_thesis": {}}
     for n in (2, 3, 4, 5, 6, 8, 10, 12, 16):
         on, _ = peak("swap_on", n)
         ex, _ = peak("exact", n)
         off, dt = peak("swap_off", n)
-        errs["swap_on"][n], errs["swap_off"][n] = on / ref - 1, off / ref - 1
+        th, _ = peak("swap_on_thesis", n)
+        errs["swap_on"][n], errs["swap_off"][n], errs["swap_on_thesis"][n] = on / ref - 1, off / ref - 1, th / ref - 1
         lines.append(
             f"| {n} | {on:.1f} | {100 * (on / ref - 1):+.2f} % | {ex:.1f} | {100 * (ex / ref - 1):+.2f} % | "
-            f"{off:.1f} | {100 * (off / ref - 1):+.2f} % | {dt:.3g} |"
+            f"{off:.1f} | {100 * (off / ref - 1):+.2f} % | {dt:.3g} | {th:.1f} | {100 * (th / ref - 1):+.2f} % |"
         )
     first = {m: min((n for n, e in errs[m].items() if abs(e) <= 0.02), default=None) for m in errs}
     lines += [""]
-    for m, thesis_n in (("swap_on", 4), ("swap_off", 6)):
+    for m, thesis_n in (("swap_on", 4), ("swap_off", 6), ("swap_on_thesis", 4)):
         n0 = first[m]
         worst = max(abs(e) for n, e in errs[m].items() if n0 is not None and n >= n0) if n0 else float("nan")
         lines.append(
@@ -77,6 +79,8 @@ def peaks(model) -> str:
         ("swap_off", 6, None, "thesis"),
         ("swap_on", 4, None, "thesis"),
         ("exact", 4, None, "thesis"),
+        ("swap_on_thesis", 4, None, "thesis"),
+        ("exact_thesis", 4, None, "thesis"),
     ]
     lines = [
         "# Drop tests against the published analytic peaks",
@@ -115,11 +119,12 @@ def peaks(model) -> str:
         lines.append("")
     lines += [
         "Findings.  The converged methods (physical space, swap_off with all modes, swap_on and exact with 8 modes)",
-        "agree with one another within about 1 % and meet every published tolerance.  At the thesis's mode counts",
-        "the modal methods agree with the published strains better than the converged solution does (the 6th",
-        "cantilevered mode, 206 Hz, has zero measured damping and adds a strain spike when it is kept), but they",
-        "are 7-10 % below the converged strain peaks, so they do not agree with physical space within 5 %, and",
-        "their first rebound at 5.2 deg (0.63-0.66 deg) is 0.54-0.57 deg below the published 1.2 deg.",
+        "agree with one another within about 1 % and meet every published tolerance.  swap_on and exact with the",
+        "thesis's 4 modes are within about 1 % of them too (the strains within 5 %) and meet every published",
+        "tolerance.  The thesis's algorithms (swap_on_thesis, exact_thesis with 4 modes) and swap_off with 6 agree",
+        "with the published strains better than the converged solution does (the published values come from the",
+        "thesis's own truncated analysis), but they are 7-12 % below the converged strain peaks, and their first",
+        "rebound at 5.2 deg (0.63-0.66 deg) is 0.54-0.57 deg below the published 1.2 deg.",
         "",
     ]
     return "\n".join(lines)

@@ -125,3 +125,24 @@ def test_results_are_bit_identical_to_the_stored_digests():
     want = runs[0]["digests"]
     changed = sorted(k for k in want if got.get(k) != want[k])
     assert not changed, changed
+
+
+def test_the_defaults_are_the_cheapest_setting_that_meets_the_acceptance():
+    """docs/methods.md (benchmarks/bench_methods.py): swap_on with 4 modes.  The FMU, build_unit and
+    every shipped scenario use it."""
+    import inspect
+    import tomllib
+
+    from droopstop.cosim import PARAM
+
+    assert PARAM["solver.method"].default == "swap_on" and PARAM["solver.nModes"].default == 4
+    assert inspect.signature(build_unit).parameters["method"].default == "swap_on"
+    assert METHODS["swap_on"].default_modes == 4
+    assert "**swap_on with 4 modes**" in (ROOT / "docs" / "methods.md").read_text()
+    for path in sorted((ROOT / "scenarios").glob("*.toml")):
+        doc = tomllib.loads(path.read_text())
+        if doc["scenario"].get("kind") not in ("drop", "engage"):
+            continue
+        params = doc.get("parameters", {})
+        assert params.get("solver.method", "swap_on") == "swap_on", path.name
+        assert params.get("solver.nModes", 4) == 4, path.name

@@ -14,21 +14,79 @@ Governing equations, per method (x its coordinates, w = o + T x the physical DOF
                 implicitly: K = Omega_h^2 + K_beta b b^T, f = Phi_h^T F_g + K_beta beta_stop b, b = Phi_h^T e
                 (eq. 2.37); the damping on a stop is the cantilevered one projected on the hinged modes,
                 Phi_h^T C_c Phi_h, so that with all modes swap_off is exactly physical space
-    swap_on:    FREE: x = q_h; on a stop x = q_c (cantilevered modes, eq. 2.39) about the rigid rotation
-                o_s to the stop angle (for beta_stop = 0, the model blade, exactly eq. 2.40-2.44), with
-                the amplitudes re-projected at a switch::
+    swap_on:    one Craig-Bampton basis V for both mode sets, the stop rigid (below)
+    swap_on_thesis: the thesis's swap-on.  FREE: x = q_h; on a stop x = q_c (cantilevered modes, eq.
+                2.39) about the rigid rotation o_s to the stop angle (for beta_stop = 0, the model blade,
+                exactly eq. 2.40-2.44), with the amplitudes re-projected at a switch::
 
                     q_c = Phi_c^T M (Phi_h q_h - o_c),   q_c' = Phi_c^T M Phi_h q_h'      (eq. 2.42)
                     q_h = Phi_h^T M (Phi_c q_c + o_c),   q_h' = Phi_h^T M Phi_c q_c'      (eq. 2.44)
 
-                After a release the truncated projection can leave the hinged state a hair inside the
-                stop: its contact event uses the 'inside the stop' rule (:mod:`droopstop.events`).
-                With few cantilevered modes the projected contact state can start with a small tensile
-                stop moment that decays within a millisecond.
-    swap_on_incorrect: as swap_on, but the amplitudes are copied unchanged at a switch (Fig. 2-4 top).
-                THE WRONG METHOD, kept only to reproduce the thesis's section 4.2 artefacts.
-    exact:      the swap_on phases integrated in closed form between events
+                and the release decided by the penalty spring's stretch.  After a release the truncated
+                projection can leave the hinged state a hair inside the stop: its contact event uses the
+                'inside the stop' rule (:mod:`droopstop.events`).  With few cantilevered modes the
+                projected contact state can start with a small tensile stop moment that decays within a
+                millisecond.
+    swap_on_incorrect: as swap_on_thesis, but the amplitudes are copied unchanged at a switch (Fig. 2-4
+                top).  THE WRONG METHOD, kept only to reproduce the thesis's section 4.2 artefacts.
+    exact, exact_thesis: the swap_on (swap_on_thesis) phases integrated in closed form between events
                 (:class:`~droopstop.solvers.exact.ExactModalSolver`); no rotation, no held loads.
+
+swap_on
+-------
+Why not the thesis's algorithm: on the stop its n cantilevered modes carry almost none of the hinge
+rotation whose stretch of the penalty spring measures the stop moment, so the release is decided on
+a quantity the truncated basis does not represent (with 4 modes the model blade's 4.0 deg drop never
+leaves the stop after its first contact, and a quasi-static lift-off comes 1 % early and chatters).
+The formulation (Craig & Bampton 1968 for the basis, Dickens, Nakagawa & Wittbrodt 1997 and Wilson,
+Yuan & Dickens 1982 for the augmentation)::
+
+    V = span{ r, Phi_c (n cantilevered modes), psi_1..psi_k },   M-orthonormal (columns of V)
+        r      the hinge's constraint mode: the rigid rotation for a unit hinge angle
+        psi_1  = K_c^-1 M r, psi_j = K_c^-1 M psi_(j-1): load-dependent Ritz vectors of the inertia
+               load of the arrested rotation (k = ``augmentation`` = 3)
+    free set:    x = q_f, w = T_f q_f, the Ritz modes of (V^T K_h V, I): n + 1 + k modes
+    locked set:  x = q_s, w = o_s + T_s q_s, T_s the Ritz modes of V with the hinge locked, c . q = 0,
+                 c = V^T e: the stop is rigid (the K_beta -> infinity limit of the penalty spring)
+    stop moment: lambda = u . (K(Omega) w - F_g - F),  u = V c / (c . c)
+                 (the multiplier of the constraint in V: it equals the force summation about the hinge,
+                 r^T (M w'' + C w' + K(Omega) w - F_g - F), since r is in V)
+    release:     when lambda falls through zero on the droop stop (rises through zero on the flap stop)
+    switches:    release q_f = T_f^T M (o_s + T_s q_s): exact, the locked set lies in the free set;
+                 contact  q_s = T_s^T M (T_f q_f - o_s), velocity likewise: the M-orthogonal projection
+                 on the locked hinge, a plastic impact of the hinge (energy is only lost)
+    damping:     a Ritz mode is a mode of the full model when their mass-weighted MAC is >= 0.9 and takes
+                 its measured ratio; the others (the free set's image of the augmentation) the
+                 proportional model's coefficient, as the unmeasured high modes of physical space
+
+A contact is located at a penetration of CONTACT_MARGIN (1e-12 rad) and uses no 'inside the stop'
+rule: a blade just released sits at the stop angle to round-off, with zero hinge rate and
+acceleration, and must not touch the stop again at once.  The time step rule (eq. 4.8) takes the
+highest mode of the locked set (the augmentation's, 339 Hz for the model blade with n = 4); the free
+set's highest mode (its image of the augmentation, 2845 Hz) is left unresolved, which changes the drop
+peaks by less than 1 % (measured at a quarter of the step).
+
+Measured with n = 4 against physical space (benchmarks/bench_swap_on.py, RESULTS.md; drops of the
+model blade 2.6-9.7 deg, converged physical space at 2e-5 s): the main rebound within 0.07 deg (the
+thesis's algorithm: up to 1.07 deg off), the peak tip within 0.2 %, strains within 5 %; a stiff rigid
+blade lifts off 0.012 % from the formula with one release (thesis's: +1.0 %); the H-46's still-air
+lift-off at the time of physical space, one release; a 10 s H-46 engagement's tip within 0.0013 of
+its range (thesis's: 0.40).  The candidates measured there (all with 4 cantilevered modes):
+
+* the thesis's release with the stop moment from force summation (the static correction of the
+  truncated modes): the quasi-static lift-off is right (0.012 %) but chatters (10 events), and the
+  impacts are not (4.0 deg: 1.07 deg low), whose chatter is carried by the cantilevered modes above
+  the fourth (160 Hz, 1.8 % of the hinge's inertia);
+* a Craig-Bampton stop basis, the cantilevered modes and the hinge's constraint mode, with the
+  penalty spring: its stiff mode is unresolved at the rule step and the projection at contact
+  creates energy (8e3 J);
+* the shared basis with the rigid stop: one clean lift-off already without augmentation, the
+  impacts with one augmentation vector (main rebound within 0.07 deg, strains 6.9 %), and with
+  three (chosen) the strains within 5 %, so within the thesis's tolerances, whose published strains
+  are 10-12 % below the converged ones (with one, the 0.4 L gauge at 2.6 deg is 17.8 % above its
+  published value, the tolerance 15 %).
+
+It costs 2-3 times the thesis's algorithm with the same n (more coordinates, a smaller rule step).
 """
 
 from __future__ import annotations
@@ -297,8 +355,7 @@ class SwapOn(Method):
     preference = 0
     augmentation = 3
 
-    @staticmethod
-    def basis(system) -> dict:
+    def basis(self, system) -> dict:
         """The shared basis and its two mode sets, built once per system (module docstring).
 
         Returns {'V': (n, m) M-orthonormal basis, 'c': V^T e (m,), 'Tf', 'omega_f': the m free modes
@@ -331,7 +388,7 @@ class SwapOn(Method):
         # the inertia load of its arrested rigid rotation (Dickens, Nakagawa & Wittbrodt 1997), then
         # (augmentation > 1) to the inertia load of the previous vector (a block Krylov sequence)
         load = M @ r
-        for _ in range(SwapOn.augmentation):
+        for _ in range(self.augmentation):
             if not add(np.linalg.solve(m.K_c, load)):
                 break
             load = M @ cols[-1]
