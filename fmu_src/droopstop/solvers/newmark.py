@@ -36,6 +36,10 @@ __all__ = ["NewmarkSolver"]
 
 ZENO_LIMIT = 200  # consecutive events closer than 1e-9 dt -> failure (contact chatter with no progress)
 BLOCK = 64  # steps advanced at once through precomputed powers A^k when no event is near
+#: a communication step of at most this many internal steps is taken in one product of a stacked
+#: operator (_fast_block) when no event is near: swap_on's rule step makes a 5 ms step of the H-46
+#: 26 internal steps and a 1 ms step of the model blade 17 (was 16 until issue 15)
+FAST_STEPS = 32
 
 
 def _damping_root(ph, h: float) -> np.ndarray:
@@ -564,7 +568,7 @@ class NewmarkSolver(ImpactSolver):
             prev = self._h_last
             n0, h = self._plan(t_target)
             key = self.system.phases[self.contact].key
-            fast = 1 < n0 <= 16 and (h == prev or (key, h, n0) in self._fast)
+            fast = 1 < n0 <= FAST_STEPS and (h == prev or (key, h, n0) in self._fast)
             if fast and self._fast_block(h, n0):
                 self.t = t_target
                 return True, ""
