@@ -81,6 +81,40 @@ def _progress(total: float, enabled: bool):
     return update, bar.close
 
 
+def _fmu_problem(path) -> str | None:
+    """Why ``--fmu`` cannot be used (None when it can, or when none is given)."""
+    import zipfile
+
+    if path is None:
+        return None
+    if not path.is_file():
+        return f"--fmu {str(path)!r} does not exist (or is not a file)"
+    if not zipfile.is_zipfile(path):
+        return f"--fmu {str(path)!r} is not an FMU: an FMU is a zip archive, this file is not one"
+    try:
+        with zipfile.ZipFile(path) as z:
+            if "modelDescription.xml" not in z.namelist():
+                return f"--fmu {str(path)!r} is not an FMU: the archive has no modelDescription.xml"
+    except (zipfile.BadZipFile, OSError) as exc:
+        return f"--fmu {str(path)!r} is not a readable FMU: {exc}"
+    return None
+
+
+def scheduler_problem(address: str) -> str | None:
+    """Why a Dask scheduler address is malformed (None when it is well formed): [tcp|tls|ws|wss|inproc]://
+    host:port or host:port, the port a number in [1, 65535]."""
+    import re
+
+    m = re.fullmatch(r"(?:(tcp|tls|ws|wss)://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([^:/]*)/?", address)
+    if not m:
+        return (f"--scheduler {address!r} is not a scheduler address: use tcp://host:port (for example "
+                f"tcp://127.0.0.1:8786)")
+    port = m.group(3)
+    if not (port.isdigit() and 1 <= int(port) <= 65535):
+        return f"--scheduler {address!r}: the port {port!r} is not a number in [1, 65535]; use tcp://host:port"
+    return None
+
+
 def cmd_run(args) -> int:
     from harness.fmu_run import install_exit_fix
 
@@ -98,8 +132,9 @@ def cmd_run(args) -> int:
             return 2
         scenario.stop_time = args.stop_time
         scenario.step = min(scenario.step, args.stop_time)
-    if args.fmu is not None and not args.fmu.exists():
-        print(f"droopstop: bad input: --fmu {str(args.fmu)!r} does not exist", file=sys.stderr)
+    why = _fmu_problem(args.fmu)
+    if why:
+        print(f"droopstop: bad input: {why}", file=sys.stderr)
         return 2
     install_exit_fix()
     fmu = ensure_fmu(args.fmu)
@@ -206,9 +241,18 @@ def cmd_envelope(args) -> int:
     except ScenarioError as exc:
         print(f"droopstop: bad scenario: {exc}", file=sys.stderr)
         return 2
-    if args.fmu is not None and not args.fmu.exists():
-        print(f"droopstop: bad input: --fmu {str(args.fmu)!r} does not exist", file=sys.stderr)
+    why = _fmu_problem(args.fmu) or (args.scheduler is not None and scheduler_problem(args.scheduler))
+    if why:
+        print(f"droopstop: bad input: {why}", file=sys.stderr)
         return 2
+    if args.scheduler is not None:
+        from .envelope import connect
+
+        try:  # before anything is built or written: an address nothing answers fails at once
+            connect(args.scheduler).close()
+        except ScenarioError as exc:
+            print(f"droopstop: bad input: {exc}", file=sys.stderr)
+            return 2
     install_exit_fix()
     fmu = ensure_fmu(args.fmu)
     tic = time.perf_counter()

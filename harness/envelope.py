@@ -36,7 +36,6 @@ import os
 import re
 import tempfile
 import time
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -44,7 +43,7 @@ import numpy as np
 
 from .results import atomic_write, in_sector
 from .scenario import SCHEMA as SCENARIO_SCHEMA
-from .scenario import Field, ScenarioError, _check_field, _err, load_scenario
+from .scenario import Field, ScenarioError, _check_field, _err, load_scenario, read_toml
 from .sources import KT
 
 __all__ = ["Envelope", "load_envelope", "run_case", "sweep", "COLUMNS", "read_cases"]
@@ -112,12 +111,14 @@ def _grid(path, key, value, lo, hi):
 def load_envelope(path) -> Envelope:
     """Read an envelope scenario (raises ScenarioError naming the file, key, value and what is allowed)."""
     path = Path(path)
+    doc = read_toml(path)
     try:
-        doc = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+        return _envelope(path, doc)
+    except RecursionError:
+        raise ScenarioError(f"{path}: not a usable envelope scenario: its values nest too deep") from None
+
+
+def _envelope(path: Path, doc: dict) -> Envelope:
     for key in doc:
         if key not in ("scenario", "envelope"):
             raise _err(path, f"[{key}]", doc[key], "the tables scenario, envelope", "is unknown")
@@ -290,6 +291,24 @@ def _failed_row(kind, speed, azimuth, message, wall) -> dict:
     }
 
 
+#: how long a connection to an existing scheduler may take [s]
+CONNECT_TIMEOUT_S = 10.0
+
+
+def connect(address: str):
+    """A Dask client of the scheduler at ``address``, or ScenarioError naming it (within
+    CONNECT_TIMEOUT_S when nothing answers there)."""
+    from dask.distributed import Client
+
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise ScenarioError(
+            f"cannot reach the Dask scheduler at {address!r} within {CONNECT_TIMEOUT_S:g} s "
+            f"({type(exc).__name__}: {exc}); is it running, and is the address right?"
+        ) from None
+
+
 def sweep(
     envelope: Envelope,
     fmu: Path,
@@ -307,6 +326,12 @@ def sweep(
     serially in this process, without Dask.  ``scheduler``: the address of an existing cluster."""
     folder = Path(out) / envelope.name
     store_path = folder / "cases.csv"
+    if store_path.exists() and not resume:
+        raise ScenarioError(f"{store_path} exists: pass --resume to continue that sweep, or another --out")
+    client = None
+    if workers != 0 and scheduler is not None:
+        # connect before anything is written: an address nothing answers leaves no file behind
+        client = connect(scheduler)
     store = Store(store_path, resume)
     done = read_cases(store_path)
     todo = [c for c in envelope.cases() if c[0] not in done]
@@ -358,8 +383,7 @@ def sweep(
                         silence_logs=40,
                     )
                 client = Client(cluster)
-            else:
-                client = Client(scheduler)
+            # else: connected before the store was opened
             try:
                 if client.dashboard_link:
                     log(f"Dask dashboard: {client.dashboard_link}")

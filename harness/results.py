@@ -116,14 +116,23 @@ def thesis_comparison(summary: dict, reference: dict) -> dict:
     return {"tolerance_percent": tol, "rows": rows}
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: Path, write) -> Path:
-    """Call ``write(tmp_path)``, then rename the temporary file onto ``path`` (same folder)."""
+    """Call ``write(tmp_path)``, then rename the temporary file onto ``path`` (same folder).  The file
+    gets the mode any file the user writes gets, 0666 less the umask (mkstemp makes it 0600)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
     os.close(fd)
     try:
         write(Path(tmp))
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

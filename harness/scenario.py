@@ -250,17 +250,40 @@ def _numbers(path, key, value, lo=None, n=None):
     return arr
 
 
+def read_toml(path: Path, what: str = "scenario file") -> dict:
+    """The TOML document of ``path``, or :class:`ScenarioError` naming the file: unreadable, not
+    UTF-8 text (TOML files are UTF-8), not TOML, or nested too deep to read."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        bom = " (it starts with a UTF-16 byte-order mark)" if data[:2] in (b"\xff\xfe", b"\xfe\xff") else ""
+        raise ScenarioError(
+            f"{path}: the {what} is not UTF-8 text{bom}: byte {data[exc.start]:#04x} at offset {exc.start}; "
+            f"TOML files are UTF-8: save it as UTF-8"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not a usable {what}: its arrays or tables nest too deep to read") from None
+
+
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario file (raises :class:`ScenarioError`)."""
     path = Path(path)
+    doc = read_toml(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file: {exc.strerror or exc}") from None
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: not valid TOML: {exc}") from None
+        return _validated(path, doc)
+    except RecursionError:
+        raise ScenarioError(f"{path}: not a usable scenario: its values nest too deep") from None
+
+
+def _validated(path: Path, doc: dict) -> Scenario:
     for key in doc:
         if key not in SCHEMA:
             raise _err(path, f"[{key}]", doc[key], f"the tables {', '.join(sorted(SCHEMA))}", "is unknown")

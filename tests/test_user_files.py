@@ -1,0 +1,107 @@
+"""What a user hands the harness (issue 16): files and flags that must give exit 2 with a message
+naming the file or the flag, never a traceback, and leave nothing behind that blocks the next run."""
+
+from __future__ import annotations
+
+import time
+import zipfile
+
+import pytest
+
+from harness.cli import main
+
+GOOD = """[scenario]
+name = "mine"
+kind = "drop"
+
+[parameters_deg]
+"init.hingeAngle" = 2.6
+
+[run]
+stop_time = 0.01
+step = 0.001
+"""
+
+
+def _run(capsys, *argv) -> tuple[int, str]:
+    code = main(list(argv))
+    return code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "content, expect",
+    [
+        (bytes(range(256)) * 4, "is not UTF-8 text"),
+        ("\ufeff" + GOOD, None),  # UTF-8 with a byte-order mark is still not TOML: a TOML error, named
+        (GOOD.encode("utf-16"), "UTF-16 byte-order mark"),
+        (b"[scenario]\nname = " + b"[" * 400 + b"]" * 400 + b"\n", None),
+        (GOOD.replace("stop_time = 0.01", "stop_time = " + "[" * 400 + "1.0" + "]" * 400).encode(), None),
+        (b"[scenario]\nname = " + b"[" * 5000 + b"]" * 5000 + b"\n", "nest too deep"),
+    ],
+    ids=["binary", "utf8-bom", "utf16", "nested-400", "nested-number-400", "nested-5000"],
+)
+@pytest.mark.parametrize("command", ["run", "envelope"])
+def test_unreadable_scenario_files_exit_2_naming_the_file(tmp_path, capsys, content, expect, command):
+    path = tmp_path / "mine.toml"
+    path.write_bytes(content if isinstance(content, bytes) else content.encode("utf-8"))
+    code, err = _run(capsys, command, str(path), "--out", str(tmp_path / "out"), "--no-progress")
+    assert code == 2, err
+    assert str(path) in err and "Traceback" not in err
+    if expect:
+        assert expect in err, err
+
+
+@pytest.mark.parametrize(
+    "make, expect",
+    [
+        (lambda p: p.write_bytes(b"not a zip at all"), "an FMU is a zip archive"),
+        (lambda p: zipfile.ZipFile(p, "w").writestr("readme.txt", "hello"), "no modelDescription.xml"),
+        (lambda p: p.mkdir(), "does not exist (or is not a file)"),
+    ],
+    ids=["not-a-zip", "zip-without-model-description", "a-folder"],
+)
+def test_an_fmu_that_is_not_one_exits_2(tmp_path, capsys, make, expect):
+    fmu = tmp_path / "some.fmu"
+    make(fmu)
+    for command in (["run", "drop_2p6"], ["envelope", "h46_envelope_demo"]):
+        code, err = _run(capsys, *command, "--fmu", str(fmu), "--out", str(tmp_path / "out"), "--no-progress")
+        assert code == 2 and expect in err and str(fmu) in err, err
+
+
+@pytest.mark.parametrize("address", ["localhost:8786x", "tcp://", "tcp://host:0", "tcp://host:70000", "a b:1"])
+def test_a_malformed_scheduler_address_exits_2_at_once(tmp_path, capsys, address):
+    tic = time.perf_counter()
+    code, err = _run(capsys, "envelope", "h46_envelope_demo", "--scheduler", address, "--out", str(tmp_path))
+    assert code == 2 and repr(address) in err, err
+    assert time.perf_counter() - tic < 2.0
+    assert not (tmp_path / "h46_envelope_demo").exists()
+
+
+def test_an_unreachable_scheduler_exits_2_within_15_s_and_blocks_no_later_run(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    tic = time.perf_counter()
+    code, err = _run(capsys, "envelope", "h46_envelope_demo", "--scheduler", address, "--out", str(tmp_path))
+    assert code == 2 and address in err and "cannot reach" in err, err
+    assert time.perf_counter() - tic < 15.0
+    assert not (tmp_path / "h46_envelope_demo" / "cases.csv").exists()
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077, 0o002])
+def test_result_files_respect_the_umask(tmp_path, umask):
+    import os
+
+    from harness.results import atomic_write
+
+    old = os.umask(umask)
+    try:
+        path = atomic_write(tmp_path / "summary.json", lambda p: p.write_text("{}"))
+        with open(tmp_path / "plain.txt", "w") as fh:  # what any other file the user writes gets
+            fh.write("x")
+    finally:
+        os.umask(old)
+    assert (path.stat().st_mode & 0o777) == (0o666 & ~umask) == ((tmp_path / "plain.txt").stat().st_mode & 0o777)
