@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from droopstop.cosim import PARAM, PARAMETERS, validate_parameters
-from droopstop.presets import rotor_defaults
+from droopstop.presets import get_preset, rotor_defaults
 
 from .sources import KT, Airwake, AirwakeTerm, RpmSource, SourceError
 
@@ -391,6 +391,19 @@ def _validated(path: Path, doc: dict) -> Scenario:
                 terms.append(AirwakeTerm(t["kind"], t["ratio"], t0=t["t0"], duration=t["duration"]))
         except SourceError as exc:
             raise ScenarioError(f"{path}: airwake[{k}]: {exc}") from None
+    if clean["aero.enabled"]:
+        # the stations the FMU publishes as aero.station[k].radius: a table must cover them at load,
+        # not fail when a blade first reaches its edge in the middle of a run
+        blade = get_preset(clean["blade.preset"])
+        n_st = clean["aero.nStations"]
+        radii = blade.hinge_offset + (np.arange(n_st) + 0.5) * (blade.length - blade.hinge_offset) / n_st
+        for k, term in enumerate(terms):
+            why = term.coverage_problem(radii, [r.hub for r in rotors])
+            if why:
+                raise ScenarioError(
+                    f"{path}: airwake[{k}]: the table {str(path.parent / wake[k]['file'])!r} ({term.grid}) {why}; "
+                    f"blade.preset = {clean['blade.preset']!r}, aero.nStations = {n_st}"
+                )
     airwake = Airwake(wind["speed_kt"] * KT, wind["azimuth_deg"], terms)
     # compare
     methods, overrides = [], {}

@@ -183,6 +183,26 @@ class AirwakeTerm:
             if not np.all(np.isfinite(v)):
                 raise SourceError("airwake table has a NaN or infinite value")
             self.axis0, self.axis1, self.values = a0, a1, v
+            if self.grid == "polar":
+                # azimuth is periodic: the grid wraps (from the last azimuth on to the first + 360); a
+                # closing column at the first azimuth + 360 with the first column's values is dropped
+                if a1[-1] - a1[0] == 360.0 and len(a1) > 2 and np.array_equal(v[:, -1], v[:, 0]):
+                    a1, v = a1[:-1], v[:, :-1]
+                    self.axis1, self.values = a1, v
+                gap = a1[0] + 360.0 - a1[-1]  # the interval across the wrap
+                if a1[-1] - a1[0] < 360.0 and gap > 2.0 * float(np.max(np.diff(a1))) + 1e-9:
+                    raise SourceError(
+                        f"airwake table azimuths {a1[0]:g}..{a1[-1]:g} deg leave {gap:g} deg open across the wrap, "
+                        f"more than twice their spacing: a polar table's header row is the azimuth psi [deg] "
+                        f"around the circle and its first column the radius r [m] (is the table transposed?)"
+                    )
+                if a1[-1] - a1[0] >= 360.0:
+                    raise SourceError(
+                        f"airwake table azimuths span {a1[0]:g} to {a1[-1]:g} deg: they must span less than 360 deg "
+                        f"(0 and 360 are the same azimuth; the table wraps from its last azimuth to its first)"
+                    )
+                a1 = np.concatenate([[a1[-1] - 360.0], a1, [a1[0] + 360.0]])
+                v = np.column_stack([v[:, -1], v, v[:, 0]])
             self._interp = RegularGridInterpolator((a0, a1), v, bounds_error=True)
 
     @classmethod
@@ -199,7 +219,32 @@ class AirwakeTerm:
             )
         axis1 = _numeric(path, [rows[0][1:]])[0]
         body = _numeric(path, rows[1:])
-        return cls("table", ratio, grid=grid, axis0=body[:, 0], axis1=axis1, values=body[:, 1:])
+        try:
+            return cls("table", ratio, grid=grid, axis0=body[:, 0], axis1=axis1, values=body[:, 1:])
+        except SourceError as exc:
+            raise SourceError(f"{str(path)!r}: {exc}") from None
+
+    def coverage_problem(self, radii, hubs) -> str | None:
+        """Why this table term cannot serve stations at ``radii`` [m] of rotors at ``hubs`` [(x, y) m]
+        (None when it covers them): polar, the radii; cartesian, every point of every rotor's disk."""
+        if self.kind != "table":
+            return None
+        rmin, rmax = float(np.min(radii)), float(np.max(radii))
+        a0, a1 = self.axis0, self.axis1
+        if self.grid == "polar":
+            if rmin < a0[0] or rmax > a0[-1]:
+                return (f"its radii cover [{a0[0]:g}, {a0[-1]:g}] m; the aerodynamic stations need [{rmin:.4g}, "
+                        f"{rmax:.4g}] m (first column: radius r [m])")
+            return None
+        for hx, hy in hubs:
+            need = (hx - rmax, hx + rmax, hy - rmax, hy + rmax)
+            if need[0] < a0[0] or need[1] > a0[-1] or need[2] < a1[0] or need[3] > a1[-1]:
+                return (
+                    f"its grid covers x [{a0[0]:g}, {a0[-1]:g}] m, y [{a1[0]:g}, {a1[-1]:g}] m; the rotor at "
+                    f"({hx:g}, {hy:g}) m with stations out to {rmax:.4g} m needs x [{need[0]:.4g}, "
+                    f"{need[1]:.4g}] m, y [{need[2]:.4g}, {need[3]:.4g}] m (first column x, header row y)"
+                )
+        return None
 
     def ratio_at(self, t: float, r: np.ndarray, psi: float, hub: np.ndarray, d: np.ndarray, radius: float):
         """V_z / V at the stations r (N,) of a blade at azimuth psi [rad]."""
@@ -217,14 +262,16 @@ class AirwakeTerm:
         if k == "half_disk":
             return np.where(along < 0, self.ratio, 0.0)
         if self.grid == "polar":
-            pts = np.column_stack([r, np.full_like(r, math.degrees(psi) % 360.0)])
+            # an azimuth in [first, first + 360): on the wrapped grid
+            a = self.axis1[0] + (math.degrees(psi) - self.axis1[0]) % 360.0
+            pts = np.column_stack([r, np.full_like(r, a)])
         else:
             pts = np.column_stack([hub[0] + px, hub[1] + py])
         try:
             return self.ratio * self._interp(pts)
         except ValueError:
-            lo = (self.axis0[0], self.axis1[0])
-            hi = (self.axis0[-1], self.axis1[-1])
+            lo = (self.axis0[0], self.axis1[0] if self.grid != "polar" else -np.inf)
+            hi = (self.axis0[-1], self.axis1[-1] if self.grid != "polar" else np.inf)
             bad = pts[(pts[:, 0] < lo[0]) | (pts[:, 0] > hi[0]) | (pts[:, 1] < lo[1]) | (pts[:, 1] > hi[1])]
             raise SourceError(
                 f"airwake table is off its grid at {bad[0].tolist()!r} (grid {self.grid}: first axis "

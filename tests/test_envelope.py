@@ -135,8 +135,8 @@ def test_a_failing_case_is_recorded_and_the_sweep_goes_on(tmp_path, fmu_path):
     assert len(rows) == 4
     failed = [r for r in rows.values() if r["status"] == "failed"]
     ok = [r for r in rows.values() if r["status"] == "finished"]
-    assert len(failed) == 2 and len(ok) == 2  # at 0 kt the table is never evaluated
-    assert all("off its grid" in r["message"] for r in failed)
+    assert len(failed) == 2 and len(ok) == 2  # at 0 kt the airwake is zero
+    assert all("airwake.velocity" in r["message"] for r in failed), [r["message"] for r in failed]
 
 
 def _free_port() -> int:

@@ -279,12 +279,20 @@ def test_interleaved_blades_equal_each_blade_alone(fmu_path):
 
 @pytest.mark.fmu
 def test_a_failing_run_says_why_keeps_its_rows_and_exits_1(fmu_path, tmp_path):
-    r = _run(fmu_path, TESTS_SCEN / "offgrid.toml", tmp_path)
+    r = _run(fmu_path, TESTS_SCEN / "inputfail.toml", tmp_path)
     assert r["rc"] == 1
-    assert "airwake table is off its grid" in r["stderr"] and "partial results written" in r["stderr"]
-    s = json.loads((tmp_path / "offgrid" / "summary.json").read_text())
-    assert s["status"] == "failed" and s["partial"] and "off its grid" in s["message"]
-    assert (tmp_path / "offgrid" / "timeseries.csv").exists()
+    assert "airwake.velocity" in r["stderr"] and "partial results written" in r["stderr"], r["stderr"]
+    s = json.loads((tmp_path / "inputfail" / "summary.json").read_text())
+    assert s["status"] == "failed" and s["partial"] and "airwake.velocity" in s["message"]
+    ts = (tmp_path / "inputfail" / "timeseries.csv").read_text().splitlines()
+    assert len(ts) > 10  # the rows before the failure are kept
+
+
+def test_an_airwake_table_short_of_the_tip_is_refused_at_load(fmu_path, tmp_path):
+    r = _run(fmu_path, TESTS_SCEN / "offgrid.toml", tmp_path)
+    assert r["rc"] == 2, r["stderr"]
+    assert "offgrid.csv" in r["stderr"] and "the aerodynamic stations need" in r["stderr"]
+    assert not (tmp_path / "offgrid").exists()
 
 
 def test_atomic_write_leaves_no_half_file(tmp_path):

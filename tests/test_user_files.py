@@ -105,3 +105,82 @@ def test_result_files_respect_the_umask(tmp_path, umask):
     finally:
         os.umask(old)
     assert (path.stat().st_mode & 0o777) == (0o666 & ~umask) == ((tmp_path / "plain.txt").stat().st_mode & 0o777)
+
+
+# ---------------------------------------------------------------------------- airwake tables
+def test_a_polar_table_wraps_in_azimuth(tmp_path):
+    """A table over 0..345 deg serves 350 deg (between 345 and 360 = 0 deg), the same as the table
+    that closes the circle with a 360 deg column; a span of 360 deg or more with other values is refused."""
+    import math
+
+    import numpy as np
+
+    from harness.sources import Airwake, AirwakeTerm, SourceError
+
+    az = list(range(0, 360, 15))
+    rows = ["r," + ",".join(str(a) for a in az)]
+    for r in (0.0, 10.0):
+        rows.append(f"{r}," + ",".join(f"{math.cos(math.radians(a)):.12g}" for a in az))
+    (tmp_path / "open.csv").write_text("\n".join(rows) + "\n")
+    closed = [rows[0] + ",360"] + [row + "," + row.split(",")[1] for row in rows[1:]]
+    (tmp_path / "closed.csv").write_text("\n".join(closed) + "\n")
+    a = Airwake(10.0, 0.0, [AirwakeTerm.table_from_csv(tmp_path / "open.csv", 1.0)])
+    b = Airwake(10.0, 0.0, [AirwakeTerm.table_from_csv(tmp_path / "closed.csv", 1.0)])
+    for deg in (350.0, 352.5, -7.5, 717.0, 0.0, 100.0):
+        va = a.vertical(0.0, np.array([5.0]), math.radians(deg))
+        vb = b.vertical(0.0, np.array([5.0]), math.radians(deg))
+        assert va == pytest.approx(vb, rel=1e-12)
+    # halfway between 345 and 360: the mean of the two columns
+    want = 10.0 * 0.5 * (math.cos(math.radians(345.0)) + 1.0)
+    assert a.vertical(0.0, np.array([5.0]), math.radians(352.5)) == pytest.approx([want])
+    bad = [rows[0] + ",360"] + [row + ",0.5" for row in rows[1:]]
+    (tmp_path / "bad.csv").write_text("\n".join(bad) + "\n")
+    with pytest.raises(SourceError, match="span less than 360 deg"):
+        AirwakeTerm.table_from_csv(tmp_path / "bad.csv", 1.0)
+
+
+SCEN = """[scenario]
+name = "wake"
+kind = "engage"
+
+[parameters]
+"blade.preset" = "h46_blade"
+"init.mode" = "rest"
+"aero.enabled" = true
+
+[run]
+stop_time = 0.02
+step = 0.005
+
+[rpm]
+kind = "constant"
+value = 0.1
+
+[wind]
+speed_kt = 30.0
+
+[[airwake]]
+kind = "table"
+file = "wake.csv"
+ratio = 1.0
+grid = "{grid}"
+"""
+
+
+@pytest.mark.parametrize(
+    "grid, table, expect",
+    [
+        ("polar", "r,0,180\n0,0,0\n3,1,1\n", "the aerodynamic stations need"),  # radii stop short of the tip
+        ("polar", "psi,0,3,6\n0,0,0,0\n180,1,1,1\n", "is the table transposed"),
+        ("cartesian", "x,-5,5\n-5,0,0\n5,1,1\n", "needs x ["),
+    ],
+    ids=["radii-short", "transposed", "cartesian-short"],
+)
+def test_an_airwake_table_that_misses_the_stations_exits_2_at_load(tmp_path, capsys, grid, table, expect):
+    (tmp_path / "wake.csv").write_text(table)
+    path = tmp_path / "wake.toml"
+    path.write_text(SCEN.format(grid=grid))
+    code, err = _run(capsys, "run", str(path), "--out", str(tmp_path / "out"), "--no-progress")
+    assert code == 2, err
+    assert expect in err and "wake.csv" in err and "airwake[0]" in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists()  # refused at load: nothing ran
