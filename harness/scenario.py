@@ -237,17 +237,24 @@ def _table(path, doc, name, array=False):
     return out if array else out[0]
 
 
-def _numbers(path, key, value, lo=None, n=None):
+def _numbers(path, key, value, lo=None, n=None, hi=None):
     if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
         raise _err(path, key, value, "a list of numbers", "has the wrong type")
     arr = np.asarray(value, float)
     if not np.all(np.isfinite(arr)):
         raise _err(path, key, value, "finite numbers", "must be finite")
-    if lo is not None and np.any(arr < lo):
-        raise _err(path, key, value, f"numbers >= {lo:g}", "is out of range")
+    bounds = " and ".join(b for b in ("" if lo is None else f">= {lo:g}", "" if hi is None else f"<= {hi:g}") if b)
+    if (lo is not None and np.any(arr < lo)) or (hi is not None and np.any(arr > hi)):
+        raise _err(path, key, value, f"numbers {bounds}", "is out of range")
     if n is not None and len(arr) != n:
         raise _err(path, key, value, f"{n} numbers", "has the wrong length")
     return arr
+
+
+#: the largest rotor speed of an rpm table, as a fraction of NR (the FMU takes up to twice NR)
+RPM_MAX_FRACTION = 2.0
+#: the fields an rpm source of each kind must give (a ramp without its end would never turn)
+RPM_REQUIRED = {"constant": ("value",), "ramp": ("end", "t1")}
 
 
 def read_toml(path: Path, what: str = "scenario file") -> dict:
@@ -344,6 +351,13 @@ def _validated(path: Path, doc: dict) -> Scenario:
     sector = tunnel["sector_deg"]
     if sector is not None:
         sector = tuple(_numbers(path, "tunnel.sector_deg", sector, n=2).tolist())
+        if not 0.0 < sector[1] - sector[0] <= 360.0:
+            raise _err(
+                path, "tunnel.sector_deg", list(sector),
+                "[start, end] deg with start < end <= start + 360 (azimuths from start to end; a sector through "
+                "0 deg is written with a negative start, e.g. [-30, 30])",
+                "is ambiguous" if sector[0] > sector[1] else "is out of range",
+            )
     rotors = [
         RotorSpec(n, (ROTOR_POSITIONS[n]["hub_x"], 0.0), sector or ROTOR_POSITIONS[n]["sector_deg"]) for n in names
     ]
@@ -362,9 +376,16 @@ def _validated(path: Path, doc: dict) -> Scenario:
                     "table",
                     nominal,
                     times=_numbers(path, "rpm.times", rpm["times"]),
-                    fractions=_numbers(path, "rpm.fractions", rpm["fractions"], lo=0.0),
+                    fractions=_numbers(path, "rpm.fractions", rpm["fractions"], lo=0.0, hi=RPM_MAX_FRACTION),
                 )
         else:
+            given = doc.get("rpm") if isinstance(doc.get("rpm"), dict) else None
+            for key in RPM_REQUIRED.get(rpm["kind"], ()) if given is not None else ():  # no [rpm]: not turning
+                if key not in given:
+                    raise _err(
+                        path, f"rpm.{key}", None, f"rpm.{key} for kind = {rpm['kind']!r} (it needs "
+                        f"{', '.join('rpm.' + k for k in RPM_REQUIRED[rpm['kind']])})", "is missing"
+                    )
             if rpm["kind"] == "ramp" and not rpm["t1"] > rpm["t0"]:
                 raise _err(path, "rpm.t1", rpm["t1"], f"a time after rpm.t0 = {rpm['t0']!r} s")
             source = RpmSource(

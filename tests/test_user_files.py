@@ -184,3 +184,51 @@ def test_an_airwake_table_that_misses_the_stations_exits_2_at_load(tmp_path, cap
     assert code == 2, err
     assert expect in err and "wake.csv" in err and "airwake[0]" in err and "Traceback" not in err
     assert not (tmp_path / "out").exists()  # refused at load: nothing ran
+
+
+# ---------------------------------------------------------------------------- unit slips
+RPM = """[scenario]
+name = "rpm"
+kind = "engage"
+
+[parameters]
+"blade.preset" = "h46_blade"
+"init.mode" = "rest"
+
+[run]
+stop_time = 0.02
+step = 0.005
+
+[rpm]
+{rpm}
+"""
+
+
+@pytest.mark.parametrize(
+    "rpm, expect",
+    [
+        ('kind = "table"\ntimes = [0, 1, 2, 3]\nfractions = [0, 10, 40, 74]', "rpm.fractions"),
+        ('kind = "ramp"', "rpm.end = None is missing"),
+        ('kind = "ramp"\nend = 0.3', "rpm.t1 = None is missing"),
+        ('kind = "constant"', "rpm.value = None is missing"),
+    ],
+    ids=["table-in-percent", "ramp-without-fields", "ramp-without-t1", "constant-without-value"],
+)
+def test_incomplete_or_unbounded_rpm_sources_exit_2(tmp_path, capsys, rpm, expect):
+    path = tmp_path / "rpm.toml"
+    path.write_text(RPM.format(rpm=rpm))
+    code, err = _run(capsys, "run", str(path), "--out", str(tmp_path / "out"), "--no-progress")
+    assert code == 2 and expect in err and str(path) in err, err
+
+
+@pytest.mark.parametrize("sector, ok", [([210, 150], False), ([150, 210], True), ([-30, 30], True), ([0, 400], False)])
+def test_a_tunnel_sector_must_say_which_way_it_runs(tmp_path, capsys, sector, ok):
+    path = tmp_path / "rpm.toml"
+    path.write_text(RPM.format(rpm='kind = "constant"\nvalue = 0.0') + f"\n[tunnel]\nsector_deg = {sector}\n")
+    from harness.scenario import ScenarioError, load_scenario
+
+    if ok:
+        load_scenario(path)
+    else:
+        with pytest.raises(ScenarioError, match=r"tunnel.sector_deg .*start < end <= start \+ 360"):
+            load_scenario(path)
