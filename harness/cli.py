@@ -163,6 +163,8 @@ def cmd_run(args) -> int:
         if s.get("min_tunnel_clearance_m") is not None:
             line += f", min clearance {s['min_tunnel_clearance_m']:.3f} m"
     print(line)
+    for why in s.get("validity", []):
+        print(f"droopstop: beyond the model's checked range: {why}", file=sys.stderr)
     if not outcome.ok:
         print(f"droopstop: simulation failed: {outcome.message} (partial results written)", file=sys.stderr)
         return 1

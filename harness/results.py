@@ -59,8 +59,31 @@ def _count_rising(flags) -> int:
     return int(np.sum(np.diff(np.concatenate([[0], f])) > 0))
 
 
-def blade_summary(arr, length, sector_deg, clearance_over_L, beta_ds) -> dict:
-    """Peaks (and their times), contacts, strains, tunnel clearance and strikes of one blade's rows."""
+#: the largest tip deflection over the blade length within which the thesis checked its linear
+#: theory (section 4.1); results beyond it are flagged
+VALID_TIP_OVER_L = 0.3
+#: what a drop's summary has and an engagement's does not
+DROP_FIELDS = ("first_contact_s", "first_rebound_deg", "main_rebound_deg", "snap_up_over_L")
+
+
+def validity(summary: dict) -> list:
+    """Why a blade's result lies beyond the model's checked range (empty when it does not)."""
+    out = []
+    for key in ("max_down_tip_m", "max_up_tip_m"):
+        ratio = abs(summary[key]) / summary["length_m"]
+        if ratio > VALID_TIP_OVER_L:
+            out.append(
+                f"the tip deflection reaches {ratio:.3g} L ({summary[key]:.3g} m), beyond {VALID_TIP_OVER_L} L: the "
+                f"linear beam theory is outside the range the thesis checked it in (section 4.1)"
+            )
+    return out
+
+
+def blade_summary(arr, length, sector_deg, clearance_over_L, beta_ds, kind: str = "drop") -> dict:
+    """Peaks (and their times), contacts, strains, tunnel clearance and strikes of one blade's rows.
+    A drop (``kind`` 'drop' or 'compare') also gets its first contact, first and main rebound and
+    snap-up; an engagement gets its releases from the stop instead (a blade that starts on the stop
+    has no 'first contact' of a drop)."""
     t = arr["time"]
     tip, beta = arr["tip.deflection"], arr["hinge.angle"]
     strain = np.column_stack([arr[f"gauge[{k}].strain"] for k in (1, 2, 3)])
@@ -70,7 +93,7 @@ def blade_summary(arr, length, sector_deg, clearance_over_L, beta_ds) -> dict:
     first = float(arr["droopStop.lastContactTime"][np.argmax(arr["droopStop.contacts"] >= 1)]) if contacts else math.nan
     peaks = drop_peaks(t, beta, tip, strain, length, first, contacts, beta_ds)
     strike = tunnel_strikes(t, tip, arr["rotor.azimuth"], sector_deg, clearance_over_L * length)
-    return {
+    out = {
         "max_down_tip_m": float(tip[ki]),
         "max_down_tip_over_L": float(tip[ki] / length),
         "max_down_tip_time_s": float(t[ki]),
@@ -86,12 +109,23 @@ def blade_summary(arr, length, sector_deg, clearance_over_L, beta_ds) -> dict:
         "flap_stop_contacts": _count_rising(arr["flapStop.contact"]),
         "first_contact_s": first,
         "first_rebound_deg": peaks["first_rebound_deg"],
+        "main_rebound_deg": peaks["main_rebound_deg"],
         "snap_up_over_L": peaks["snap_up_over_L"],
         "min_tunnel_clearance_m": strike["min_clearance_m"],
         "min_tunnel_clearance_time_s": strike["min_clearance_time_s"],
         "strikes": strike["strikes"],
         "strike": bool(strike["strikes"]),
+        "length_m": float(length),
     }
+    if kind not in ("drop", "compare"):
+        for key in DROP_FIELDS:
+            del out[key]
+        on = np.asarray(arr["droopStop.contact"]).astype(bool)
+        left = np.flatnonzero(on[:-1] & ~on[1:]) + 1  # the samples where the blade was off the stop again
+        out["droop_stop_releases"] = int(len(left))
+        out["first_release_s"] = float(t[left[0]]) if len(left) else math.nan
+    out["validity"] = validity(out)
+    return out
 
 
 def thesis_comparison(summary: dict, reference: dict) -> dict:

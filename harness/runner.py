@@ -127,6 +127,12 @@ def _views(result) -> dict:
     return out
 
 
+def _has_peaks(reference: dict) -> bool:
+    """The scenario's reference has drop-test peaks to compare with (not only a strike expectation)."""
+    return any(k in reference for k in ("max_down_tip_over_L", "max_strain_microstrain", "first_rebound_deg",
+                                        "snap_up_over_L"))
+
+
 def run_scenario(scenario, fmu, out: Path, progress=None) -> RunOutcome:
     """Run ``scenario`` through ``fmu`` and write ``out/<name>/``."""
     folder = Path(out) / scenario.name
@@ -156,9 +162,9 @@ def run_scenario(scenario, fmu, out: Path, progress=None) -> RunOutcome:
             results[method] = res
             runs.update(_views(res))
             summaries[method] = blade_summary(
-                res.blades[method], L, blade.sector_deg, scenario.clearance_over_L, beta_ds
+                res.blades[method], L, blade.sector_deg, scenario.clearance_over_L, beta_ds, scenario.kind
             )
-            if scenario.reference:
+            if _has_peaks(scenario.reference):
                 summaries[method]["thesis"] = thesis_comparison(summaries[method], scenario.reference)
             if not res.ok and status == "finished":
                 status, message = "failed", f"{method}: {res.message}"
@@ -177,11 +183,13 @@ def run_scenario(scenario, fmu, out: Path, progress=None) -> RunOutcome:
         )
         status, message = res.status, res.message
         summaries = {
-            b.name: blade_summary(res.blades[b.name], L, b.sector_deg, scenario.clearance_over_L, beta_ds)
+            b.name: blade_summary(
+                res.blades[b.name], L, b.sector_deg, scenario.clearance_over_L, beta_ds, scenario.kind
+            )
             for b in blades
             if len(res.blades[b.name])
         }
-        if scenario.reference:
+        if _has_peaks(scenario.reference):
             for s in summaries.values():
                 s["thesis"] = thesis_comparison(s, scenario.reference)
         runs = _views(res)
@@ -193,6 +201,8 @@ def run_scenario(scenario, fmu, out: Path, progress=None) -> RunOutcome:
         summary["strikes"] = [dict(blade=b, **s) for b, summ in summaries.items() for s in summ["strikes"]]
         summary["rotor_speed_max_percent_NR"] = float(100 * np.max(res.rotor_speed) / scenario.nominal_speed)
     summary["status"], summary["message"] = status, message
+    flags = [f"{name}: {why}" for name, s in summaries.items() for why in s.get("validity", [])]
+    summary["validity"] = flags  # results beyond the model's checked range (empty: none)
     if "strike" in scenario.reference and scenario.kind != "compare":
         summary["strike_expected"] = bool(scenario.reference["strike"])
         summary["strike_as_expected"] = summary["strike"] == summary["strike_expected"]

@@ -232,3 +232,41 @@ def test_a_tunnel_sector_must_say_which_way_it_runs(tmp_path, capsys, sector, ok
     else:
         with pytest.raises(ScenarioError, match=r"tunnel.sector_deg .*start < end <= start \+ 360"):
             load_scenario(path)
+
+
+# ---------------------------------------------------------------------------- summaries
+def _rows(tip_over_L=0.1, start_on_stop=True):
+    import numpy as np
+
+    names = ["time", "tip.deflection", "hinge.angle", "gauge[1].strain", "gauge[2].strain", "gauge[3].strain",
+             "droopStop.contacts", "droopStop.lastContactTime", "rotor.azimuth", "flapStop.contact",
+             "droopStop.contact"]
+    t = np.linspace(0.0, 2.0, 201)
+    arr = np.zeros(len(t), dtype=[(n, float) for n in names])
+    arr["time"] = t
+    arr["tip.deflection"] = -tip_over_L * 7.77 * np.sin(np.pi * t / 2.0)
+    on = (t < 1.0) if start_on_stop else (t > 1.0)
+    arr["droopStop.contact"] = on
+    arr["droopStop.contacts"] = 0 if start_on_stop else (t > 1.0)
+    arr["droopStop.lastContactTime"] = np.where(t > 1.0, 1.0, -1.0) if not start_on_stop else -1.0
+    return arr
+
+
+def test_an_engagement_summary_has_its_own_fields_and_a_drop_its_own():
+    from harness.results import DROP_FIELDS, blade_summary
+
+    eng = blade_summary(_rows(), 7.77, (150, 210), 0.18, -0.02, kind="engage")
+    assert not any(k in eng for k in DROP_FIELDS)
+    assert eng["droop_stop_releases"] == 1 and eng["first_release_s"] == pytest.approx(1.0, abs=0.011)
+    drop = blade_summary(_rows(start_on_stop=False), 7.77, (150, 210), 0.18, 0.0, kind="drop")
+    assert all(k in drop for k in DROP_FIELDS) and "droop_stop_releases" not in drop
+    assert drop["first_contact_s"] == pytest.approx(1.0)
+
+
+def test_results_beyond_the_checked_range_are_flagged():
+    from harness.results import blade_summary
+
+    ok = blade_summary(_rows(0.1), 7.77, (150, 210), 0.18, -0.02, kind="engage")
+    big = blade_summary(_rows(0.35), 7.77, (150, 210), 0.18, -0.02, kind="engage")
+    assert ok["validity"] == []
+    assert len(big["validity"]) == 1 and "0.35 L" in big["validity"][0] and "section 4.1" in big["validity"][0]
