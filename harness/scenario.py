@@ -328,6 +328,9 @@ def _validated(path: Path, doc: dict) -> Scenario:
                 value = float(value)
             why = spec.check(value)
             if why:
+                if table == "parameters" and spec.unit == "rad" and isinstance(value, float):
+                    if spec.check(value * DEG) is None:
+                        why += f"; did you mean [parameters_deg]? {value!r} deg ({value * DEG:.6g} rad) is in range"
                 raise ScenarioError(f"{path}: {table}.{key}: {why}")
             if key in params:
                 raise _err(path, f"{table}.{key}", value, "each parameter once", "is given twice")

@@ -270,3 +270,14 @@ def test_results_beyond_the_checked_range_are_flagged():
     big = blade_summary(_rows(0.35), 7.77, (150, 210), 0.18, -0.02, kind="engage")
     assert ok["validity"] == []
     assert len(big["validity"]) == 1 and "0.35 L" in big["validity"][0] and "section 4.1" in big["validity"][0]
+
+
+@pytest.mark.parametrize("key, value", [("droopStop.angle", -1.25), ("flapStop.angle", 1.5), ("init.hingeAngle", 5.2)])
+def test_an_angle_given_in_degrees_under_parameters_is_refused_with_a_hint(tmp_path, capsys, key, value):
+    """-1.25 under [parameters] was taken as -1.25 rad (-71.6 deg) and the run exited 0 with the tip
+    at -1.8 L; each angle parameter now has its physical range, and the message says what was meant."""
+    path = tmp_path / "slip.toml"
+    path.write_text(GOOD.replace('[parameters_deg]\n"init.hingeAngle" = 2.6', f'[parameters]\n"{key}" = {value}'))
+    code, err = _run(capsys, "run", str(path), "--out", str(tmp_path / "out"), "--no-progress")
+    assert code == 2, err
+    assert f"{key} = {value}" in err and "did you mean [parameters_deg]?" in err and "is out of range" in err

@@ -173,16 +173,20 @@ PARAMETERS = (
         float,
         2.6 * DEG,
         "rad",
-        "initial flap hinge angle of the drop (locked, then released at t = 0)",
-        **_ANGLE,
+        "initial flap hinge angle of the drop (locked, then released at t = 0); at most 30 deg from the rotor "
+        "plane (the thesis's drops are 2.6-9.7 deg)",
+        lo=-15.0 * DEG,
+        hi=30.0 * DEG,
     ),
     ParamSpec(
         "droopStop.angle",
         float,
         0.0,
         "rad",
-        "droop-stop angle beta_DS",
-        **_ANGLE,
+        "droop-stop angle beta_DS, within 15 deg of the rotor plane (the thesis's: 0 for the model blade, "
+        "-1.25 deg for the H-46)",
+        lo=-15.0 * DEG,
+        hi=15.0 * DEG,
     ),
     ParamSpec(
         "flapStop.angle",
@@ -190,8 +194,10 @@ PARAMETERS = (
         FLAP_STOP_DEFAULT,
         "rad",
         "flap-stop angle beta_FS (used when flapStop.enabled); the default 12 deg is above every thesis drop "
-        "angle, so enabling the stop alone is valid; the H-46 stop of the thesis's ref 15 is 1.5 deg",
-        **_ANGLE,
+        "angle, so enabling the stop alone is valid; the H-46 stop of the thesis's ref 15 is 1.5 deg; within "
+        "[-15, 30] deg",
+        lo=-15.0 * DEG,
+        hi=30.0 * DEG,
     ),
     ParamSpec("flapStop.enabled", bool, False, description="enable the flap (upper) stop"),
     ParamSpec(
