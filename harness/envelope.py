@@ -43,7 +43,7 @@ import numpy as np
 
 from .results import atomic_write, in_sector
 from .scenario import SCHEMA as SCENARIO_SCHEMA
-from .scenario import Field, ScenarioError, _check_field, _err, load_scenario, read_toml
+from .scenario import Field, ScenarioError, _check_field, _err, load_scenario, load_validated
 from .sources import KT
 
 __all__ = ["Envelope", "load_envelope", "run_case", "sweep", "COLUMNS", "read_cases"]
@@ -110,12 +110,7 @@ def _grid(path, key, value, lo, hi):
 
 def load_envelope(path) -> Envelope:
     """Read an envelope scenario (raises ScenarioError naming the file, key, value and what is allowed)."""
-    path = Path(path)
-    doc = read_toml(path)
-    try:
-        return _envelope(path, doc)
-    except RecursionError:
-        raise ScenarioError(f"{path}: not a usable envelope scenario: its values nest too deep") from None
+    return load_validated(path, _envelope, "envelope scenario")
 
 
 def _envelope(path: Path, doc: dict) -> Envelope:

@@ -280,14 +280,20 @@ def read_toml(path: Path, what: str = "scenario file") -> dict:
         raise ScenarioError(f"{path}: not a usable {what}: its arrays or tables nest too deep to read") from None
 
 
-def load_scenario(path) -> Scenario:
-    """Read and validate a scenario file (raises :class:`ScenarioError`)."""
+def load_validated(path, validate, what: str = "scenario"):
+    """``validate(path, doc)`` of the TOML document of ``path`` (:func:`read_toml`), a value nested
+    too deep for it refused like one too deep to read (ScenarioError naming the file)."""
     path = Path(path)
     doc = read_toml(path)
     try:
-        return _validated(path, doc)
+        return validate(path, doc)
     except RecursionError:
-        raise ScenarioError(f"{path}: not a usable scenario: its values nest too deep") from None
+        raise ScenarioError(f"{path}: not a usable {what}: its values nest too deep") from None
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file (raises :class:`ScenarioError`)."""
+    return load_validated(path, _validated)
 
 
 def _validated(path: Path, doc: dict) -> Scenario:

@@ -29,13 +29,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import __version__
+from . import variables as _variables
 from .build import build_unit
 from .dynamics import DROOP, FLAP, ImpactSystem
 from .methods import METHODS, get_method
 from .presets import get_preset, rotor_defaults
 from .rotor import RotorInputs, RotorRun, StopSchedule
 from .units import DEG
-from .variables import (
+from .variables import (  # noqa: F401 - the tables are re-exported (__all__)
     _INPUT_HI,
     _INPUT_LO,
     _INPUT_NAMES,
@@ -56,29 +57,8 @@ from .variables import (
     ParamSpec,
 )
 
-__all__ = [
-    # the variable tables (droopstop.variables), re-exported
-    "ParamSpec",
-    "InputSpec",
-    "OutputSpec",
-    "PARAMETERS",
-    "PARAM",
-    "INPUTS",
-    "INPUT",
-    "OUTPUTS",
-    "CALCULATED",
-    "MAX_STATIONS",
-    "MAX_ELEMENTS",
-    "MAX_WIND",
-    "MAX_COMMUNICATION_STEP",
-    "MIN_STEP_FRACTION",
-    "FLAP_STOP_DEFAULT",
-    # the unit
-    "BladeCoSim",
-    "validate_parameters",
-    "work_limit_for",
-    "WORK_BUDGET_S",
-]
+# the unit, and the variable tables of droopstop.variables re-exported
+__all__ = ["BladeCoSim", "validate_parameters", "work_limit_for", "WORK_BUDGET_S", *_variables.__all__]
 
 
 #: Budget of the planned work of one communication step [s] (:func:`work_limit_for`); events may
