@@ -146,3 +146,16 @@ def test_the_defaults_are_the_cheapest_setting_that_meets_the_acceptance():
         params = doc.get("parameters", {})
         assert params.get("solver.method", "swap_on") == "swap_on", path.name
         assert params.get("solver.nModes", 4) == 4, path.name
+
+
+def test_the_load_capability_comes_from_the_class(model_blade_model):
+    """exact takes load tables (closed forms need piecewise-linear loads), not callables."""
+    n = model_blade_model.n_dof
+    callable_load = lambda t: np.zeros(n)  # noqa: E731
+    table = (np.array([0.0, 0.01]), np.zeros((2, n)))
+    kw = dict(damping="modal", t_end=0.002, output_dt=1e-3, model=model_blade_model)
+    assert METHODS["exact"].loads == ("table",) and "callable" in METHODS["swap_on"].loads
+    assert simulate_drop(model_blade_model.blade, 2.6 * DEG, "exact", 4, loads=table, **kw).ok
+    assert simulate_drop(model_blade_model.blade, 2.6 * DEG, "swap_on", 4, loads=callable_load, **kw).ok
+    with pytest.raises(ValueError, match="the exact method needs piecewise-linear loads"):
+        simulate_drop(model_blade_model.blade, 2.6 * DEG, "exact", 4, loads=callable_load, **kw)

@@ -168,9 +168,11 @@ class Method:
     default_modes: int | None = None
     #: coordinates are mass-normalised modal amplitudes (n_modes applies, M = I)
     modal = True
-    #: takes a non-zero rotor speed, held (aerodynamic) loads and load callables
+    #: takes a non-zero rotor speed and held (aerodynamic) loads
     rotation = True
     aerodynamics = True
+    #: the external loads it takes (ExternalLoad specs: a callable f(t), a table (times, values))
+    loads = ("callable", "table")
     #: integrates with an internal time step (dt, solver.maxStep)
     time_step = True
     #: a switch that would raise the mechanical energy takes the excess out of the kinetic energy
@@ -483,6 +485,7 @@ class Exact(SwapOn):
     rotation = False
     aerodynamics = False
     time_step = False
+    loads = ("table",)  # closed forms need piecewise-linear loads
     solver = ExactModalSolver
     preference = 9
     refusal = "has closed forms for the non-rotating modal phases without aerodynamics only"
@@ -494,6 +497,7 @@ class ExactThesis(SwapOnThesis):
     rotation = False
     aerodynamics = False
     time_step = False
+    loads = ("table",)
     solver = ExactModalSolver
     preference = 9
     refusal = Exact.refusal

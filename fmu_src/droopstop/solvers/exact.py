@@ -219,9 +219,10 @@ class ExactModalSolver(ImpactSolver):
         super().__init__(system, w0, v0, status0, t0, dt, loads)
 
     def _init_state(self, w0, v0, status0):
-        if self.loads.callable is not None:
+        if self.loads.callable is not None and "callable" not in self.system.scheme.loads:
             raise ValueError(
-                "the exact method needs piecewise-linear loads: pass a table (times, values), not a callable"
+                f"the {self.system.method} method needs piecewise-linear loads: pass a table (times, values), not a "
+                f"callable"
             )
         self._spacings = {}  # (status, id(event)) -> search spacing [s]
         self.n_samples = 0  # samples of the event search evaluated so far (the work counter)
