@@ -19,8 +19,9 @@ import sys
 import time
 from pathlib import Path
 
+from .scenario import SCENARIOS, find_scenario
+
 ROOT = Path(__file__).resolve().parents[1]
-SCENARIOS = ROOT / "scenarios"
 
 __all__ = ["main"]
 
@@ -37,10 +38,7 @@ def _resolve(name: str) -> Path:
     p = Path(name)
     if p.exists():
         return p
-    for cand in (SCENARIOS / name, SCENARIOS / f"{name}.toml"):
-        if cand.exists():
-            return cand
-    return p
+    return find_scenario(name) or p
 
 
 def ensure_fmu(path: Path | None) -> Path:

@@ -33,7 +33,6 @@ import hashlib
 import io
 import math
 import os
-import re
 import tempfile
 import time
 from dataclasses import dataclass, replace
@@ -43,7 +42,16 @@ import numpy as np
 
 from .results import atomic_write, in_sector
 from .scenario import SCHEMA as SCENARIO_SCHEMA
-from .scenario import Field, ScenarioError, _check_field, _err, load_scenario, load_validated
+from .scenario import (
+    Field,
+    ScenarioError,
+    check_field,
+    check_name,
+    field_error,
+    find_scenario,
+    load_scenario,
+    load_validated,
+)
 from .sources import KT
 
 __all__ = ["Envelope", "load_envelope", "run_case", "sweep", "COLUMNS", "read_cases"]
@@ -102,9 +110,9 @@ def _grid(path, key, value, lo, hi):
             for v in value
         )
     ):
-        raise _err(path, f"envelope.{key}", value, f"a non-empty list of numbers in [{lo:g}, {hi:g}]")
+        raise field_error(path, f"envelope.{key}", value, f"a non-empty list of numbers in [{lo:g}, {hi:g}]")
     if len(set(value)) != len(value):
-        raise _err(path, f"envelope.{key}", value, "distinct values", "repeats a value")
+        raise field_error(path, f"envelope.{key}", value, "distinct values", "repeats a value")
     return [float(v) for v in value]
 
 
@@ -116,38 +124,36 @@ def load_envelope(path) -> Envelope:
 def _envelope(path: Path, doc: dict) -> Envelope:
     for key in doc:
         if key not in ("scenario", "envelope"):
-            raise _err(path, f"[{key}]", doc[key], "the tables scenario, envelope", "is unknown")
+            raise field_error(path, f"[{key}]", doc[key], "the tables scenario, envelope", "is unknown")
     head = doc.get("scenario", {})
     if not isinstance(head, dict) or head.get("kind") != "envelope":
-        raise _err(path, "scenario.kind", head.get("kind") if isinstance(head, dict) else head, "'envelope'")
+        raise field_error(path, "scenario.kind", head.get("kind") if isinstance(head, dict) else head, "'envelope'")
     name = head.get("name")
-    _check_field(path, "scenario.name", SCENARIO_SCHEMA["scenario"]["name"], name)
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", name) or ".." in name:
-        raise _err(path, "scenario.name", name, "letters, digits, '_', '-' and '.' (a folder name)")
+    check_field(path, "scenario.name", SCENARIO_SCHEMA["scenario"]["name"], name)
+    check_name(path, "scenario.name", name)
     env = doc.get("envelope", {})
     if not isinstance(env, dict):
-        raise _err(path, "[envelope]", env, "a table")
+        raise field_error(path, "[envelope]", env, "a table")
     for key, value in env.items():
         if key not in ENVELOPE_SCHEMA:
-            raise _err(path, f"envelope.{key}", value, f"the keys {', '.join(sorted(ENVELOPE_SCHEMA))}", "is unknown")
+            raise field_error(
+                path, f"envelope.{key}", value, f"the keys {', '.join(sorted(ENVELOPE_SCHEMA))}", "is unknown"
+            )
         if value is not None:
-            _check_field(path, f"envelope.{key}", ENVELOPE_SCHEMA[key], value)
+            check_field(path, f"envelope.{key}", ENVELOPE_SCHEMA[key], value)
     bases = {}
     for kind in ("engage", "disengage"):
         ref = env.get(kind)
         if ref is None:
             continue
-        from .cli import SCENARIOS
-
-        cand = [path.parent / ref, path.parent / f"{ref}.toml", SCENARIOS / ref, SCENARIOS / f"{ref}.toml"]
-        found = next((c for c in cand if c.is_file()), None)
+        found = find_scenario(ref, path.parent) if isinstance(ref, str) else None
         if found is None:
-            raise _err(
+            raise field_error(
                 path, f"envelope.{kind}", ref, "a scenario file or the name of one in scenarios/", "is not found"
             )
         base = load_scenario(found)
         if base.kind != "engage":
-            raise _err(path, f"envelope.{kind}", ref, "an engage-kind scenario", f"is a {base.kind!r} scenario")
+            raise field_error(path, f"envelope.{kind}", ref, "an engage-kind scenario", f"is a {base.kind!r} scenario")
         if env.get("stop_time") is not None:
             base.stop_time = float(env["stop_time"])
             base.step = min(base.step, base.stop_time)
@@ -155,7 +161,7 @@ def _envelope(path: Path, doc: dict) -> Envelope:
             base.blades = int(env["blades"])
         bases[kind] = base
     if not bases:
-        raise _err(path, "envelope.engage", None, "an engage and/or a disengage base scenario", "is missing")
+        raise field_error(path, "envelope.engage", None, "an engage and/or a disengage base scenario", "is missing")
     speeds = _grid(path, "speeds_kt", env.get("speeds_kt", list(range(0, 61, 5))), 0.0, 150.0)
     azimuths = _grid(path, "azimuths_deg", env.get("azimuths_deg", list(range(0, 346, 15))), -360.0, 360.0)
     return Envelope(path, name, bases, speeds, azimuths)

@@ -181,28 +181,28 @@ class Scenario:
         return get_preset(self.parameters["blade.preset"]).length
 
 
-def _err(path, key, value, allowed, why="") -> ScenarioError:
+def field_error(path, key, value, allowed, why="") -> ScenarioError:
     shown = repr(value)
     if len(shown) > 80:
         shown = shown[:77] + "..."
     return ScenarioError(f"{path}: {key} = {shown} {why or 'is not allowed'}; allowed: {allowed}")
 
 
-def _check_field(path, key, spec: Field, value):
+def check_field(path, key, spec: Field, value):
     if isinstance(value, bool) and bool not in spec.kind:
-        raise _err(path, key, value, spec.allowed(), "has the wrong type")
+        raise field_error(path, key, value, spec.allowed(), "has the wrong type")
     if not isinstance(value, spec.kind):
-        raise _err(path, key, value, spec.allowed(), "has the wrong type")
+        raise field_error(path, key, value, spec.allowed(), "has the wrong type")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         v = float(value)
         if not math.isfinite(v):
-            raise _err(path, key, value, spec.allowed(), "must be finite")
+            raise field_error(path, key, value, spec.allowed(), "must be finite")
         if spec.lo is not None and (v <= spec.lo if spec.lo_open else v < spec.lo):
-            raise _err(path, key, value, spec.allowed(), "is out of range")
+            raise field_error(path, key, value, spec.allowed(), "is out of range")
         if spec.hi is not None and v > spec.hi:
-            raise _err(path, key, value, spec.allowed(), "is out of range")
+            raise field_error(path, key, value, spec.allowed(), "is out of range")
     if spec.choices and value not in spec.choices:
-        raise _err(path, key, value, spec.allowed())
+        raise field_error(path, key, value, spec.allowed())
     return value
 
 
@@ -212,11 +212,11 @@ def _table(path, doc, name, array=False):
         if isinstance(raw, dict):
             raw = [raw]
         if not isinstance(raw, list) or not all(isinstance(x, dict) for x in raw):
-            raise _err(path, f"[[{name}]]", raw, "an array of tables")
+            raise field_error(path, f"[[{name}]]", raw, "an array of tables")
         entries = raw
     else:
         if not isinstance(raw, dict):
-            raise _err(path, f"[{name}]", raw, "a table")
+            raise field_error(path, f"[{name}]", raw, "a table")
         entries = [raw]
     schema = SCHEMA[name]
     out = []
@@ -224,13 +224,15 @@ def _table(path, doc, name, array=False):
         where = f"{name}[{k}]" if array else name
         for key in entry:
             if key not in schema:
-                raise _err(path, f"{where}.{key}", entry[key], f"the keys {', '.join(sorted(schema))}", "is unknown")
+                raise field_error(
+                    path, f"{where}.{key}", entry[key], f"the keys {', '.join(sorted(schema))}", "is unknown"
+                )
         vals = {}
         for key, spec in schema.items():
             if key in entry:
-                vals[key] = _check_field(path, f"{where}.{key}", spec, entry[key])
+                vals[key] = check_field(path, f"{where}.{key}", spec, entry[key])
             elif spec.required:
-                raise _err(path, f"{where}.{key}", None, spec.allowed(), "is missing")
+                raise field_error(path, f"{where}.{key}", None, spec.allowed(), "is missing")
             else:
                 vals[key] = spec.default
         out.append(vals)
@@ -239,15 +241,15 @@ def _table(path, doc, name, array=False):
 
 def _numbers(path, key, value, lo=None, n=None, hi=None):
     if not isinstance(value, list) or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-        raise _err(path, key, value, "a list of numbers", "has the wrong type")
+        raise field_error(path, key, value, "a list of numbers", "has the wrong type")
     arr = np.asarray(value, float)
     if not np.all(np.isfinite(arr)):
-        raise _err(path, key, value, "finite numbers", "must be finite")
+        raise field_error(path, key, value, "finite numbers", "must be finite")
     bounds = " and ".join(b for b in ("" if lo is None else f">= {lo:g}", "" if hi is None else f"<= {hi:g}") if b)
     if (lo is not None and np.any(arr < lo)) or (hi is not None and np.any(arr > hi)):
-        raise _err(path, key, value, f"numbers {bounds}", "is out of range")
+        raise field_error(path, key, value, f"numbers {bounds}", "is out of range")
     if n is not None and len(arr) != n:
-        raise _err(path, key, value, f"{n} numbers", "has the wrong length")
+        raise field_error(path, key, value, f"{n} numbers", "has the wrong length")
     return arr
 
 
@@ -280,6 +282,30 @@ def read_toml(path: Path, what: str = "scenario file") -> dict:
         raise ScenarioError(f"{path}: not a usable {what}: its arrays or tables nest too deep to read") from None
 
 
+#: the shipped scenarios
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+#: a scenario's name is the name of its result folder
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+
+
+def check_name(path, key: str, name) -> str:
+    """``name`` if it is a usable result-folder name, else ScenarioError naming the file and key."""
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or ".." in name:
+        raise field_error(path, key, name, "letters, digits, '_', '-' and '.' (a folder name)")
+    return name
+
+
+def find_scenario(name: str, near: Path | None = None) -> Path | None:
+    """The scenario file ``name`` (with or without .toml): next to ``near`` first, then in
+    scenarios/; None when there is none."""
+    folders = ([near] if near is not None else []) + [SCENARIOS]
+    for folder in folders:
+        for cand in (folder / name, folder / f"{name}.toml"):
+            if cand.is_file():
+                return cand
+    return None
+
+
 def load_validated(path, validate, what: str = "scenario"):
     """``validate(path, doc)`` of the TOML document of ``path`` (:func:`read_toml`), a value nested
     too deep for it refused like one too deep to read (ScenarioError naming the file)."""
@@ -299,10 +325,9 @@ def load_scenario(path) -> Scenario:
 def _validated(path: Path, doc: dict) -> Scenario:
     for key in doc:
         if key not in SCHEMA:
-            raise _err(path, f"[{key}]", doc[key], f"the tables {', '.join(sorted(SCHEMA))}", "is unknown")
+            raise field_error(path, f"[{key}]", doc[key], f"the tables {', '.join(sorted(SCHEMA))}", "is unknown")
     head = _table(path, doc, "scenario")
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}", head["name"]) or ".." in head["name"]:
-        raise _err(path, "scenario.name", head["name"], "letters, digits, '_', '-' and '.' (a folder name)")
+    check_name(path, "scenario.name", head["name"])
     run = _table(path, doc, "run")
     rotor = _table(path, doc, "rotor")
     rpm = _table(path, doc, "rpm")
@@ -319,16 +344,18 @@ def _validated(path: Path, doc: dict) -> Scenario:
     for table, scale in (("parameters", 1.0), ("parameters_deg", DEG)):
         raw = raw_params if table == "parameters" else raw_deg
         if not isinstance(raw, dict):
-            raise _err(path, f"[{table}]", raw, "a table of FMU parameters")
+            raise field_error(path, f"[{table}]", raw, "a table of FMU parameters")
         for key, value in raw.items():
             spec = PARAM.get(key)
             if spec is None:
-                raise _err(path, f"{table}.{key}", value, f"FMU parameters: {', '.join(sorted(PARAM))}", "is unknown")
+                raise field_error(
+                    path, f"{table}.{key}", value, f"FMU parameters: {', '.join(sorted(PARAM))}", "is unknown"
+                )
             if scale != 1.0:
                 if spec.unit != "rad":
-                    raise _err(path, f"{table}.{key}", value, "angle parameters (unit rad)", "is not an angle")
+                    raise field_error(path, f"{table}.{key}", value, "angle parameters (unit rad)", "is not an angle")
                 if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise _err(path, f"{table}.{key}", value, "a number of degrees", "has the wrong type")
+                    raise field_error(path, f"{table}.{key}", value, "a number of degrees", "has the wrong type")
                 value = float(value) * scale
             elif spec.kind is float and isinstance(value, int) and not isinstance(value, bool):
                 value = float(value)
@@ -339,7 +366,7 @@ def _validated(path: Path, doc: dict) -> Scenario:
                         why += f"; did you mean [parameters_deg]? {value!r} deg ({value * DEG:.6g} rad) is in range"
                 raise ScenarioError(f"{path}: {table}.{key}: {why}")
             if key in params:
-                raise _err(path, f"{table}.{key}", value, "each parameter once", "is given twice")
+                raise field_error(path, f"{table}.{key}", value, "each parameter once", "is given twice")
             params[key] = value
     try:
         clean, _ = validate_parameters(params)
@@ -348,7 +375,7 @@ def _validated(path: Path, doc: dict) -> Scenario:
     params = {p.name: clean[p.name] for p in PARAMETERS if p.name in params or p.name == "blade.preset"}
     # run
     if run["step"] > run["stop_time"]:
-        raise _err(path, "run.step", run["step"], f"at most run.stop_time = {run['stop_time']!r} s")
+        raise field_error(path, "run.step", run["step"], f"at most run.stop_time = {run['stop_time']!r} s")
     # rotors
     names = rotor["rotors"]
     if (
@@ -356,12 +383,12 @@ def _validated(path: Path, doc: dict) -> Scenario:
         or not all(isinstance(n, str) and n in ROTOR_POSITIONS for n in names)
         or len(set(names)) != len(names)
     ):
-        raise _err(path, "rotor.rotors", names, f"distinct names from {sorted(ROTOR_POSITIONS)}")
+        raise field_error(path, "rotor.rotors", names, f"distinct names from {sorted(ROTOR_POSITIONS)}")
     sector = tunnel["sector_deg"]
     if sector is not None:
         sector = tuple(_numbers(path, "tunnel.sector_deg", sector, n=2).tolist())
         if not 0.0 < sector[1] - sector[0] <= 360.0:
-            raise _err(
+            raise field_error(
                 path, "tunnel.sector_deg", list(sector),
                 "[start, end] deg with start < end <= start + 360 (azimuths from start to end; a sector through "
                 "0 deg is written with a negative start, e.g. [-30, 30])",
@@ -378,7 +405,7 @@ def _validated(path: Path, doc: dict) -> Scenario:
                 source = RpmSource.from_csv((path.parent / rpm["file"]), nominal)
             else:
                 if rpm["times"] is None or rpm["fractions"] is None:
-                    raise _err(
+                    raise field_error(
                         path, "rpm.times", rpm["times"], "rpm.times and rpm.fractions, or rpm.file", "is missing"
                     )
                 source = RpmSource(
@@ -391,12 +418,12 @@ def _validated(path: Path, doc: dict) -> Scenario:
             given = doc.get("rpm") if isinstance(doc.get("rpm"), dict) else None
             for key in RPM_REQUIRED.get(rpm["kind"], ()) if given is not None else ():  # no [rpm]: not turning
                 if key not in given:
-                    raise _err(
+                    raise field_error(
                         path, f"rpm.{key}", None, f"rpm.{key} for kind = {rpm['kind']!r} (it needs "
                         f"{', '.join('rpm.' + k for k in RPM_REQUIRED[rpm['kind']])})", "is missing"
                     )
             if rpm["kind"] == "ramp" and not rpm["t1"] > rpm["t0"]:
-                raise _err(path, "rpm.t1", rpm["t1"], f"a time after rpm.t0 = {rpm['t0']!r} s")
+                raise field_error(path, "rpm.t1", rpm["t1"], f"a time after rpm.t0 = {rpm['t0']!r} s")
             source = RpmSource(
                 rpm["kind"],
                 nominal,
@@ -415,7 +442,7 @@ def _validated(path: Path, doc: dict) -> Scenario:
         try:
             if t["kind"] == "table":
                 if t["file"] is None:
-                    raise _err(path, f"airwake[{k}].file", None, "a CSV grid file", "is missing")
+                    raise field_error(path, f"airwake[{k}].file", None, "a CSV grid file", "is missing")
                 terms.append(AirwakeTerm.table_from_csv(path.parent / t["file"], t["ratio"], t["grid"]))
             else:
                 terms.append(AirwakeTerm(t["kind"], t["ratio"], t0=t["t0"], duration=t["duration"]))
@@ -443,20 +470,22 @@ def _validated(path: Path, doc: dict) -> Scenario:
         methods = cmp_["methods"] or list(METHODS)
         bad = [m for m in methods if m not in METHODS]
         if bad or len(set(methods)) != len(methods):
-            raise _err(path, "compare.methods", methods, f"distinct methods from {', '.join(METHODS)}")
+            raise field_error(path, "compare.methods", methods, f"distinct methods from {', '.join(METHODS)}")
         for m, over in (cmp_["overrides"] or {}).items():
             if m not in methods or not isinstance(over, dict):
-                raise _err(path, f"compare.overrides.{m}", over, "a table of FMU parameters for one of the methods")
+                raise field_error(
+                    path, f"compare.overrides.{m}", over, "a table of FMU parameters for one of the methods"
+                )
             for key, value in over.items():
                 spec = PARAM.get(key)
                 if spec is None:
-                    raise _err(path, f"compare.overrides.{m}.{key}", value, "FMU parameter names", "is unknown")
+                    raise field_error(path, f"compare.overrides.{m}.{key}", value, "FMU parameter names", "is unknown")
                 why = spec.check(float(value) if spec.kind is float and isinstance(value, int) else value)
                 if why:
                     raise ScenarioError(f"{path}: compare.overrides.{m}.{key}: {why}")
             overrides[m] = dict(over)
     elif doc.get("compare"):
-        raise _err(path, "[compare]", doc["compare"], "a [compare] table only in kind = 'compare' scenarios")
+        raise field_error(path, "[compare]", doc["compare"], "a [compare] table only in kind = 'compare' scenarios")
     if ref["max_strain_microstrain"] is not None:
         ref["max_strain_microstrain"] = _numbers(
             path, "reference.max_strain_microstrain", ref["max_strain_microstrain"]

@@ -281,3 +281,18 @@ def test_an_angle_given_in_degrees_under_parameters_is_refused_with_a_hint(tmp_p
     code, err = _run(capsys, "run", str(path), "--out", str(tmp_path / "out"), "--no-progress")
     assert code == 2, err
     assert f"{key} = {value}" in err and "did you mean [parameters_deg]?" in err and "is out of range" in err
+
+
+def test_the_harness_modules_have_one_home_for_scenario_files():
+    """envelope does not import cli (cli uses envelope: one direction); nothing imports scenario's
+    private names; the name pattern, the TOML reading and the scenario lookup are written once (in
+    harness.scenario)."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "harness"
+    env, cli = (root / "envelope.py").read_text(), (root / "cli.py").read_text()
+    assert "from .cli" not in env and "import cli" not in env
+    for text in (env, cli):
+        assert not re.search(r"from \.scenario import[^\n]*\b_\w", text)
+        assert "tomllib" not in text and "A-Za-z0-9][A-Za-z0-9_.-]" not in text
