@@ -489,7 +489,7 @@ def _polar_chart(envelope: Envelope, grids: dict, path: Path):
         ax.set_title(f"{kind}: tunnel-strike envelope", fontsize=11)
         ax.text(0, v_edges[-1] * 1.12, "bow", ha="center", fontsize=8)
     fig.suptitle(
-        f"{envelope.name}: safe (green) / strike (red) by wind over the deck [kt] and relative azimuth", fontsize=10
+        f"{envelope.name}\nsafe (green) / strike (red) by wind over the deck [kt] and relative azimuth", fontsize=10
     )
     fig.savefig(path, format="png", dpi=110)
     plt.close(fig)

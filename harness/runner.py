@@ -86,8 +86,10 @@ def _plots(scenario, runs: dict, summaries: dict):
 
     def strain(path):
         first = next(iter(runs))
-        if scenario.kind == "compare":
+        if scenario.kind == "compare" or len(runs) > 1:
+            # every method or blade (a strike may be any blade's): gauge 1, the root-most
             series = [(f"{k} gauge 1", r["time"], 1e6 * r["gauge[1].strain"]) for k, r in runs.items()]
+            first = "gauge 1 of " + ("every method" if scenario.kind == "compare" else "every blade")
         else:
             r = runs[first]
             series = [(f"gauge {g}", r["time"], 1e6 * r[f"gauge[{g}].strain"]) for g in (1, 2, 3)]
@@ -106,10 +108,15 @@ def _plots(scenario, runs: dict, summaries: dict):
         ax.set_ylabel("rotor speed [%NR]")
         ax2 = ax.twinx()
         for k, rr in runs.items():
-            ax2.plot(rr["time"], rr["airwake75"][: len(rr["time"])], lw=0.7, alpha=0.8, label=f"{k} V_z at 0.75 R")
+            # a row holds the input held over the step that ends there: drawn over that step (the
+            # first row is the start value, before any input was set)
+            tt, vz = rr["time"], rr["airwake75"][: len(rr["time"])]
+            ax2.plot(tt[1:], vz[1:], lw=0.7, alpha=0.8, drawstyle="steps-pre", label=f"{k}: V_z near 0.75 R")
         ax2.set_ylabel("airwake V_z near 0.75 R [m/s]")
         ax.set_title(f"{scenario.name}: rotor speed and airwake", fontsize=10)
         ax.grid(alpha=0.3)
+        handles = ax.get_legend_handles_labels()[0] + ax2.get_legend_handles_labels()[0]
+        ax.legend(handles, [h.get_label() for h in handles], fontsize=7, loc="upper left")
         fig.savefig(path, format="png", dpi=110)
         plt.close(fig)
 
