@@ -28,7 +28,7 @@ from collections import OrderedDict
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
-from ..events import fired, first_hit, hermite_dip, inside_hit, locate
+from ..events import fired, first_hit, gap, hermite_dip, inside_hit, locate
 from ..phase import FREE
 from .base import RUNNING, ImpactSolver
 
@@ -403,7 +403,7 @@ class NewmarkSolver(ImpactSolver):
         for ev in ph.events:
             # a block is a handful of steps: scan the gap and its rate as Python floats
             lo = self._event_load(ev, self.t)  # blocks run without external loads: a constant
-            G = (X @ ev.row + (ev.off + lo)).tolist() if lo else (X @ ev.row + ev.off).tolist()
+            G = (X @ ev.row + ev.off + lo).tolist()  # summed as _gap and _fast_block do
             D = (V @ ev.row).tolist()
             gp = float(ev.row @ z0[:n]) + ev.off + lo
             j = first_hit(ev, G, D, gp, float(ev.row @ z0[n : 2 * n]), h, j)
@@ -625,8 +625,7 @@ class NewmarkSolver(ImpactSolver):
 
     def _gap(self, ev, x, t: float) -> float:
         """The event's gap at coordinates x and time t [s]."""
-        g = float(ev.row @ x) + ev.off
-        return g + self._event_load(ev, t) if ev.load_row is not None else g
+        return gap(ev, x, self._event_load(ev, t))
 
     def _first_event(self, ph, z0, z1, h):
         """Earliest event in (0, h]: (event, h*, z*, f_ext*) or None."""
@@ -637,7 +636,8 @@ class NewmarkSolver(ImpactSolver):
             g0 = self._gap(ev, z0[:n], t0)
             g1 = self._gap(ev, z1[:n], t0 + h)
             bracket = None
-            inside = inside_hit(ev, g0, float(ev.row @ z0[n : 2 * n]), g1, float(ev.row @ z1[n : 2 * n]))
+            r0, r1 = float(ev.row @ z0[n : 2 * n]), float(ev.row @ z1[n : 2 * n])
+            inside = inside_hit(ev, g0, r0, g1, r1)
             if inside is not False:
                 # inside the stop (a truncated release projection): contact as soon as the blade
                 # stops moving out of it
@@ -651,9 +651,7 @@ class NewmarkSolver(ImpactSolver):
                 bracket = (0.0, h)
             else:
                 # a dip inside the step: cubic Hermite interpolant of the gap from values and rates
-                d0 = float(ev.row @ z0[n : 2 * n]) * h
-                d1 = float(ev.row @ z1[n : 2 * n]) * h
-                s = hermite_dip(g0, g1, d0, d1, ev.falling)
+                s = hermite_dip(g0, g1, r0 * h, r1 * h, ev.falling)
                 if s is not None:
                     zs, _ = self._trial(self.contact, z0, self.t, s * h, cache=False)
                     if fired(ev.falling, g0, self._gap(ev, zs[:n], t0 + s * h)):
