@@ -18,7 +18,7 @@ from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real, Stri
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
 
 import droopstop
-from droopstop.cosim import CALCULATED, INPUTS, OUTPUTS, PARAMETERS, BladeCoSim
+from droopstop.cosim import CALCULATED, INPUT, INPUTS, OUTPUTS, PARAM, PARAMETERS, BladeCoSim
 from droopstop.statecodec import StateError, decode_state, encode_state
 
 #: base-unit exponents of the units used (FMI 2.0 <UnitDefinitions>)
@@ -124,13 +124,13 @@ class DroopStopBlade(Fmi2Slave):
                 setter=self._input_setter(i.name),
             )
             self.register_variable(UReal(i.name, i.unit, **kw))
-        for k, c in enumerate(CALCULATED):
+        for c in CALCULATED:
             kw = dict(
                 causality=C.calculatedParameter,
                 variability=V.fixed,
                 initial=I.calculated,
-                description=f"{c.description} (0 when aero.nStations < {k + 1} or the aerodynamics are off)",
-                getter=self._radius_getter(k),
+                description=c.description,
+                getter=self._calculated_getter(c),
             )
             self.register_variable(UReal(c.name, c.unit, **kw))
         for o in OUTPUTS:
@@ -167,6 +167,20 @@ class DroopStopBlade(Fmi2Slave):
                 SubElement(unit, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
         # schema order: after CoSimulation, before LogCategories / DefaultExperiment
         root.insert(list(root).index(root.find("CoSimulation")) + 1, ud)
+        # declared ranges (FMI min/max are closed): every input's, and each numeric parameter's
+        # closed bounds; an open bound (e.g. stop.stiffnessFactor > 0) is left to the refusal message
+        for sv in root.find("ModelVariables"):
+            name, node = sv.get("name"), sv[0]
+            if name in INPUT:
+                node.set("min", repr(INPUT[name].lo))
+                node.set("max", repr(INPUT[name].hi))
+            elif name in PARAM and PARAM[name].kind in (int, float):
+                spec = PARAM[name]
+                text = (lambda v: str(int(v))) if spec.kind is int else repr
+                if spec.lo is not None and not spec.lo_open:
+                    node.set("min", text(spec.lo))
+                if spec.hi is not None and not spec.hi_open:
+                    node.set("max", text(spec.hi))
         # calculated parameters are initial unknowns (FMI 2.0 section 2.2.8); pythonfmu lists outputs only
         structure = root.find("ModelStructure")
         calc = [
@@ -214,10 +228,12 @@ class DroopStopBlade(Fmi2Slave):
 
         return setter
 
-    def _radius_getter(self, k):
+    def _calculated_getter(self, spec):
+        name, start = spec.name, spec.start
+
         def getter():
             core = self._core
-            return 0.0 if core is None else core.radii[k]
+            return start if core is None else core.calculated[name]
 
         return getter
 

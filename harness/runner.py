@@ -42,7 +42,7 @@ def _plots(scenario, runs: dict, summaries: dict):
     L = scenario.length
     nr = scenario.nominal_speed
     ref = scenario.reference
-    beta_ds = scenario.parameters.get("droopStop.angle", 0.0)
+    beta_ds = scenario.droop_stop_angle
 
     def figure(path, ylabel, series, hlines=(), marks=(), title=""):
         fig, ax = plt.subplots(figsize=(8, 4), constrained_layout=True)
@@ -145,7 +145,7 @@ def run_scenario(scenario, fmu, out: Path, progress=None) -> RunOutcome:
     folder = Path(out) / scenario.name
     coupling = Coupling(fmu)
     L = scenario.length
-    beta_ds = scenario.parameters.get("droopStop.angle", 0.0)
+    beta_ds = scenario.droop_stop_angle
     summary = {
         "scenario": scenario.name,
         "description": scenario.description,

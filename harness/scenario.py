@@ -175,6 +175,11 @@ class Scenario:
         )
 
     @property
+    def droop_stop_angle(self) -> float:
+        """The droop-stop angle in use [rad]: the preset's, or droopStop.angle (stops.presetAngles)."""
+        return validate_parameters(self.parameters)[0]["droopStop.angle"]
+
+    @property
     def length(self) -> float:
         from droopstop.presets import get_preset
 

@@ -91,12 +91,12 @@ CASES = [
     _bad_parameter("hinge below stop", {"init.hingeAngle": -1 * DEG}, "must be above droopStop.angle"),
     _bad_parameter(
         "flap stop below droop stop",
-        {"flapStop.enabled": True, "flapStop.angle": -0.01},
+        {"flapStop.enabled": True, "stops.presetAngles": False, "flapStop.angle": -0.01},
         "flapStop.angle = -0.01 rad must be above droopStop.angle",
     ),
     _bad_parameter(
         "drop above the flap stop",
-        {"flapStop.enabled": True, "flapStop.angle": 1.5 * DEG},
+        {"flapStop.enabled": True, "stops.presetAngles": False, "flapStop.angle": 1.5 * DEG},
         "when flapStop.enabled = true: lower init.hingeAngle or raise flapStop.angle",
     ),
     _bad_parameter("zero stiffness", {"stop.stiffnessFactor": 0.0}, "stop.stiffnessFactor = 0.0 1/rad is out of range"),

@@ -332,3 +332,72 @@ def test_the_fmu_readme_documents_every_variable():
     for name in [p.name for p in PARAMETERS] + [i.name for i in INPUTS] + [o.name for o in OUTPUTS]:
         base = name.split("[")[0]
         assert name in text or base in text, name
+
+
+def test_model_description_declares_every_input_range_and_closed_parameter_bounds():
+    """Issue 16: the limits were only in the README; a host reading modelDescription.xml sees them."""
+    from droopstop.cosim import INPUT, PARAM
+
+    root = Slave(instance_name="x").to_xml()
+    seen = set()
+    for sv in root.find("ModelVariables"):
+        name, node = sv.get("name"), sv[0]
+        if name in INPUT:
+            assert float(node.get("min")) == INPUT[name].lo and float(node.get("max")) == INPUT[name].hi, name
+            assert INPUT[name].lo <= float(node.get("start")) <= INPUT[name].hi
+            seen.add(name)
+        elif name in PARAM and PARAM[name].kind in (int, float):
+            spec = PARAM[name]
+            assert (node.get("min") is not None) == (spec.lo is not None and not spec.lo_open), name
+            assert (node.get("max") is not None) == (spec.hi is not None and not spec.hi_open), name
+            if node.get("min") is not None:
+                lo = spec.kind(float(node.get("min")))
+                assert lo == spec.lo and spec.check(lo) is None
+    assert seen == set(INPUT)
+    angle = next(sv for sv in root.find("ModelVariables") if sv.get("name") == "droopStop.angle")[0]
+    assert float(angle.get("min")) == pytest.approx(-0.2617993877991494)
+
+
+@pytest.mark.parametrize("preset, droop_deg, flap_deg", [("h46_blade", -1.25, 1.5), ("model_blade", 0.0, 12.0)])
+def test_presets_carry_their_stop_angles(preset, droop_deg, flap_deg):
+    """Issue 16: the H-46 preset's stops had to be set by hand; now stops.presetAngles (default true)
+    takes them from the preset, and the FMU publishes the angles in use."""
+    import math
+
+    values = {"blade.preset": preset, "init.mode": "rest"}
+    d = Driver(**values)
+    d.init()
+    assert d.get("droopStop.angleUsed") == pytest.approx(math.radians(droop_deg), abs=1e-15)
+    assert d.get("flapStop.angleUsed") == pytest.approx(math.radians(flap_deg), abs=1e-15)
+    assert d.s._core.blade.droop_stop_angle == pytest.approx(math.radians(droop_deg), abs=1e-15)
+    # a host that sets every start value explicitly (as some do) gets the preset's too
+    e = Driver(**values, **{"droopStop.angle": 0.0, "flapStop.angle": math.radians(12.0)})
+    e.init()
+    assert e.get("droopStop.angleUsed") == d.get("droopStop.angleUsed")
+    # the preset's own value, given explicitly, is accepted
+    f = Driver(**values, **{"droopStop.angle": math.radians(droop_deg)})
+    f.init()
+    assert f.get("droopStop.angleUsed") == pytest.approx(math.radians(droop_deg), abs=1e-15)
+
+
+def test_an_own_stop_angle_needs_preset_angles_off():
+    import math
+
+    from droopstop.cosim import validate_parameters
+
+    with pytest.raises(
+        ValueError,
+        match=r"droopStop.angle = -0.01745.* stops.presetAngles = true takes the "
+        r"h46_blade preset's -0.0218.*set stops.presetAngles = false",
+    ):
+        validate_parameters({"blade.preset": "h46_blade", "droopStop.angle": math.radians(-1.0)})
+    d = Driver(**{"blade.preset": "h46_blade", "init.mode": "rest", "droopStop.angle": math.radians(-1.0)})
+    d.init()
+    assert d.s._core is None and any("stops.presetAngles = false" in m for _, _, m in d.logs())
+    own = {"blade.preset": "h46_blade", "init.mode": "rest", "stops.presetAngles": False}
+    g = Driver(**own, **{"droopStop.angle": math.radians(-1.0), "flapStop.angle": math.radians(2.0)})
+    g.init()
+    assert g.get("droopStop.angleUsed") == pytest.approx(math.radians(-1.0))
+    assert g.get("flapStop.angleUsed") == pytest.approx(math.radians(2.0))
+    clean, warnings = validate_parameters({**own, "droopStop.angle": math.radians(-1.0)})
+    assert any("differs from the h46_blade preset's" in w for w in warnings)

@@ -57,6 +57,8 @@ def test_model_description_metadata(fmu_path):
             assert v.unit, v.name
         if v.causality == "output":
             assert v.initial == "exact"
+        if v.causality == "input":  # the ranges a host reads (issue 16), as FMPy parses them
+            assert v.min is not None and v.max is not None and float(v.min) <= float(v.start) <= float(v.max), v.name
     units = {u.name for u in md.unitDefinitions}
     assert {"rad", "m", "m/s", "s", "N.m", "J", "1"} <= units
     with zipfile.ZipFile(fmu_path) as z:

@@ -158,7 +158,9 @@ BAD = [
     (
         "cross-parameter",
         GOOD.replace(
-            '"h46_blade"', '"h46_blade"\n"flapStop.enabled" = true\n"flapStop.angle" = 0.01\n"init.hingeAngle" = 0.02'
+            '"h46_blade"',
+            '"h46_blade"\n"flapStop.enabled" = true\n"stops.presetAngles" = false\n"flapStop.angle" = 0.01\n'
+            '"init.hingeAngle" = 0.02',
         ),
         r"\[parameters\]: .*lower init.hingeAngle or raise flapStop.angle",
     ),

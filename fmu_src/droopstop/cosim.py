@@ -33,7 +33,7 @@ from . import variables as _variables
 from .build import build_unit
 from .dynamics import DROOP, FLAP, ImpactSystem
 from .methods import METHODS, get_method
-from .presets import get_preset, rotor_defaults
+from .presets import get_preset, rotor_defaults, stop_angles
 from .rotor import RotorInputs, RotorRun, StopSchedule
 from .units import DEG
 from .variables import (  # noqa: F401 - the tables are re-exported (__all__)
@@ -89,6 +89,21 @@ def validate_parameters(values: dict) -> tuple[dict, list]:
                 kind = PARAM[name].kind
                 clean[name] = kind(value)
     warnings = []
+    if not problems and clean["stops.presetAngles"]:
+        # the preset carries its stops (as rotor.nominalSpeed = 0 takes its speed); a value a user set
+        # that would be ignored is refused rather than dropped silently
+        preset = clean["blade.preset"]
+        for name, angle in zip(("droopStop.angle", "flapStop.angle"), stop_angles(preset)):
+            given = clean[name]
+            if name in values and not (
+                math.isclose(given, PARAM[name].default, abs_tol=1e-12) or math.isclose(given, angle, abs_tol=1e-12)
+            ):
+                problems.append(
+                    f"{name} = {given!r} rad ({given / DEG:.4g} deg) is set, but stops.presetAngles = true takes "
+                    f"the {preset} preset's {angle!r} rad ({angle / DEG:.4g} deg): set stops.presetAngles = false "
+                    f"to use your own angle"
+                )
+            clean[name] = angle
     if not problems:
         # cross-parameter rules
         drop = clean["init.mode"] == "drop"
@@ -122,7 +137,7 @@ def validate_parameters(values: dict) -> tuple[dict, list]:
         if not math.isclose(preset.droop_stop_angle, clean["droopStop.angle"], abs_tol=1e-12):
             warnings.append(
                 f"droopStop.angle = {clean['droopStop.angle']!r} rad differs from the {clean['blade.preset']} "
-                f"preset's {preset.droop_stop_angle!r} rad; using the parameter"
+                f"preset's {preset.droop_stop_angle!r} rad; using the parameter (stops.presetAngles = false)"
             )
     if problems:
         raise ValueError("; ".join(problems))
@@ -236,6 +251,11 @@ class BladeCoSim:
         self.radii = [0.0] * MAX_STATIONS
         if self.aero is not None:
             self.radii[: self.aero.n_stations] = self.aero.radii.tolist()
+        #: the calculated parameters (droopstop.variables.CALCULATED) by name
+        self.calculated = {f"aero.station[{k + 1}].radius": r for k, r in enumerate(self.radii)}
+        self.calculated["droopStop.angleUsed"] = p["droopStop.angle"]
+        self.calculated["flapStop.angleUsed"] = p["flapStop.angle"]
+        assert list(self.calculated) == [c.name for c in CALCULATED]
         self._refresh()
 
     def set_inputs(self, values: dict) -> None:

@@ -15,7 +15,7 @@ import numpy as np
 
 from .build import INITIAL_MODES
 from .methods import METHODS
-from .presets import PRESETS
+from .presets import PRESETS, stop_angles
 from .units import DEG
 
 __all__ = [
@@ -121,9 +121,10 @@ class InputSpec:
         return None
 
 
-#: default flap-stop angle [rad]: above the largest thesis drop (9.7 deg), so that the defaults
-#: stay a valid combination when only flapStop.enabled is switched on
-FLAP_STOP_DEFAULT = 12.0 * DEG
+#: default flap-stop angle [rad] (the model blade's, :data:`droopstop.presets.STOPS`): above the
+#: largest thesis drop (9.7 deg), so that the defaults stay a valid combination when only
+#: flapStop.enabled is switched on
+FLAP_STOP_DEFAULT = stop_angles("model_blade")[1]
 
 #: the longest communication step [s]: beyond it the floating-point time loses the resolution of
 #: the internal steps (and no engagement or drop lasts that long); the work of a step is bounded
@@ -183,8 +184,8 @@ PARAMETERS = (
         float,
         0.0,
         "rad",
-        "droop-stop angle beta_DS, within 15 deg of the rotor plane (the thesis's: 0 for the model blade, "
-        "-1.25 deg for the H-46)",
+        "droop-stop angle beta_DS, used when stops.presetAngles = false; within 15 deg of the rotor plane "
+        "(the presets': 0 for the model blade, -1.25 deg for the H-46)",
         lo=-15.0 * DEG,
         hi=15.0 * DEG,
     ),
@@ -193,13 +194,21 @@ PARAMETERS = (
         float,
         FLAP_STOP_DEFAULT,
         "rad",
-        "flap-stop angle beta_FS (used when flapStop.enabled); the default 12 deg is above every thesis drop "
-        "angle, so enabling the stop alone is valid; the H-46 stop of the thesis's ref 15 is 1.5 deg; within "
-        "[-15, 30] deg",
+        "flap-stop angle beta_FS (when flapStop.enabled), used when stops.presetAngles = false; within "
+        "[-15, 30] deg (the presets': 12 deg for the model blade, above every thesis drop angle, so enabling "
+        "the stop alone is valid; 1.5 deg for the H-46, the thesis's ref 15)",
         lo=-15.0 * DEG,
         hi=30.0 * DEG,
     ),
     ParamSpec("flapStop.enabled", bool, False, description="enable the flap (upper) stop"),
+    ParamSpec(
+        "stops.presetAngles",
+        bool,
+        True,
+        description="the droop and flap stops are the blade preset's (model_blade: 0 and 12 deg; h46_blade: -1.25 "
+        "and 1.5 deg, thesis p. 4); false = droopStop.angle and flapStop.angle.  While true, a droopStop.angle or "
+        "flapStop.angle other than its start value and the preset's is refused (it would be ignored)",
+    ),
     ParamSpec(
         "stop.stiffnessFactor",
         float,
@@ -361,10 +370,27 @@ _INPUT_LO = np.array([i.lo for i in INPUTS])
 _INPUT_HI = np.array([i.hi for i in INPUTS])
 assert _INPUT_NAMES[:6] == ["rotor.speed", "blade.pitch", "blade.cyclicCos", "blade.cyclicSin", "wind.u", "wind.v"]
 
-#: calculated parameters: the aerodynamic station radii (0 beyond aero.nStations)
+#: calculated parameters (known after initialisation): the aerodynamic station radii (0 beyond
+#: aero.nStations or with the aerodynamics off), then the stop angles in use (the preset's or the
+#: parameters', see stops.presetAngles)
 CALCULATED = tuple(
-    OutputSpec(f"aero.station[{k}].radius", float, "m", f"radius of aerodynamic station {k} from the shaft", 0.0)
+    OutputSpec(
+        f"aero.station[{k}].radius",
+        float,
+        "m",
+        f"radius of aerodynamic station {k} from the shaft (0 when aero.nStations < {k} or the aerodynamics are off)",
+        0.0,
+    )
     for k in range(1, MAX_STATIONS + 1)
+) + (
+    OutputSpec("droopStop.angleUsed", float, "rad", "the droop-stop angle in use (see stops.presetAngles)", 0.0),
+    OutputSpec(
+        "flapStop.angleUsed",
+        float,
+        "rad",
+        "the flap-stop angle in use when flapStop.enabled (see stops.presetAngles)",
+        FLAP_STOP_DEFAULT,
+    ),
 )
 
 OUTPUTS = (

@@ -26,7 +26,18 @@ from ..units import (
     weight_per_length_to_mass,
 )
 
-__all__ = ["PRESETS", "get_preset", "model_blade", "h46_blade", "load_params", "THESIS", "ROTOR", "rotor_defaults"]
+__all__ = [
+    "PRESETS",
+    "get_preset",
+    "model_blade",
+    "h46_blade",
+    "load_params",
+    "THESIS",
+    "ROTOR",
+    "rotor_defaults",
+    "STOPS",
+    "stop_angles",
+]
 
 #: Table 3-1 values as printed (imperial), converted once below.
 THESIS = {
@@ -154,6 +165,24 @@ def rotor_defaults(name: str) -> dict:
     if name not in ROTOR:
         raise ValueError(f"unknown blade preset {name!r}; allowed: {sorted(ROTOR)}")
     return dict(ROTOR[name])
+
+
+#: the stops each preset carries (rad): (droop stop beta_DS, flap stop beta_FS), the FMU's
+#: droopStop.angle / flapStop.angle when stops.presetAngles = true.
+#: * h46_blade: -1.25 and 1.5 deg, thesis p. 4 (Ref. 15);
+#: * model_blade: the drop tests' 0 deg (Table 3-1); the model had no flap stop, so its flap stop is
+#:   an assumed 12 deg, above every thesis drop angle (2.6-9.7 deg), so enabling it alone is valid.
+STOPS = {
+    "h46_blade": (THESIS["h46_blade"]["droop_stop_angle_deg"] * DEG, THESIS["h46_blade"]["flap_stop_angle_deg"] * DEG),
+    "model_blade": (THESIS["model_blade"]["droop_stop_angle_deg"] * DEG, 12.0 * DEG),
+}
+
+
+def stop_angles(name: str) -> tuple[float, float]:
+    """(droop-stop, flap-stop) angles [rad] a preset carries (see :data:`STOPS`)."""
+    if name not in STOPS:
+        raise ValueError(f"unknown blade preset {name!r}; allowed: {sorted(STOPS)}")
+    return STOPS[name]
 
 
 def get_preset(name: str, **overrides) -> Blade:
