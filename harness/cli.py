@@ -195,16 +195,33 @@ def cmd_list(args) -> int:
 
 
 def cmd_show(args) -> int:
-    from .scenario import ScenarioError, load_scenario
+    from .envelope import load_envelope
+    from .scenario import ScenarioError, load_scenario, read_toml
 
     path = _resolve(args.scenario)
     try:
-        sc = load_scenario(path)
+        head = read_toml(path).get("scenario")
+        if isinstance(head, dict) and head.get("kind") == "envelope":
+            env = load_envelope(path)
+        else:
+            env, sc = None, load_scenario(path)
     except ScenarioError as exc:
         print(f"droopstop: bad scenario: {exc}", file=sys.stderr)
         return 2
     print(path.read_text().rstrip())
     print("\n# resolved:")
+    if env is not None:
+        info = {
+            "kind": "envelope",
+            "cases": len(env.cases()),
+            "base_scenarios": {kind: base.name for kind, base in env.bases.items()},
+            "speeds_kt": env.speeds_kt,
+            "azimuths_deg": env.azimuths_deg,
+            "stop_time_s": next(iter(env.bases.values())).stop_time,
+            "blades": next(iter(env.bases.values())).blades,
+        }
+        print(json.dumps(info, indent=2, default=str))
+        return 0
     info = {
         "kind": sc.kind,
         "parameters": sc.parameters,

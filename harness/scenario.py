@@ -328,6 +328,11 @@ def load_scenario(path) -> Scenario:
 
 
 def _validated(path: Path, doc: dict) -> Scenario:
+    head = doc.get("scenario")
+    if isinstance(head, dict) and head.get("kind") == "envelope":
+        raise ScenarioError(
+            f"{path}: scenario.kind = 'envelope' is an envelope scenario: run it with `droopstop envelope`"
+        )
     for key in doc:
         if key not in SCHEMA:
             raise field_error(path, f"[{key}]", doc[key], f"the tables {', '.join(sorted(SCHEMA))}", "is unknown")

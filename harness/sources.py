@@ -61,10 +61,17 @@ def wind_components(speed: float, azimuth_deg: float) -> tuple[float, float]:
 
 def _read_rows(path: Path) -> list:
     try:
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             return [r for r in csv.reader(fh) if r and not r[0].lstrip().startswith("#")]
     except OSError as exc:
         raise SourceError(f"cannot read table {str(path)!r}: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise SourceError(
+            f"table {str(path)!r} is not UTF-8 text (byte {exc.start}: {exc.object[exc.start:exc.start + 1]!r}): "
+            f"save it as a UTF-8 CSV"
+        ) from None
+    except csv.Error as exc:  # a NUL byte, an unterminated quote at the end
+        raise SourceError(f"table {str(path)!r} is not a readable CSV: {exc}") from None
 
 
 def _numeric(path, rows) -> np.ndarray:

@@ -186,6 +186,34 @@ def test_an_airwake_table_that_misses_the_stations_exits_2_at_load(tmp_path, cap
     assert not (tmp_path / "out").exists()  # refused at load: nothing ran
 
 
+@pytest.mark.parametrize(
+    "content, expect",
+    [
+        (b"r,0,180\n\x80\xff,1,1\n", "is not UTF-8 text (byte 8"),  # found by tests/test_fuzz_files.py
+        (b"r,0,180\n1,\x00,1\n8,1,1\n", "has a non-numeric entry"),
+        ("\ufeffr,0,180\n0,0,0\n9,1,1\n".encode(), None),  # a UTF-8 byte-order mark is fine (Excel writes one)
+    ],
+    ids=["latin-1", "nul-byte", "utf-8-bom"],
+)
+def test_an_airwake_table_that_is_not_a_text_csv_exits_2_naming_it(tmp_path, capsys, content, expect):
+    (tmp_path / "wake.csv").write_bytes(content)
+    path = tmp_path / "wake.toml"
+    path.write_text(SCEN.format(grid="polar"))
+    code, err = _run(capsys, "show", str(path))
+    if expect is None:
+        assert code == 0, err
+    else:
+        assert code == 2 and expect in err and "wake.csv" in err, err
+
+
+def test_show_resolves_an_envelope_and_run_points_to_the_envelope_command(capsys):
+    code = main(["show", "h46_envelope_demo"])
+    out = capsys.readouterr().out
+    assert code == 0 and '"cases": 32' in out and '"engage": "h46_engage_deck"' in out
+    code, err = _run(capsys, "run", "h46_envelope_demo", "--no-progress")
+    assert code == 2 and "is an envelope scenario: run it with `droopstop envelope`" in err
+
+
 # ---------------------------------------------------------------------------- unit slips
 RPM = """[scenario]
 name = "rpm"
