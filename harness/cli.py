@@ -19,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from .coupling import ENGINES
 from .scenario import SCENARIOS, find_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,6 +99,12 @@ def _fmu_problem(path) -> str | None:
     return None
 
 
+def _engine_problem(args) -> str | None:
+    if args.engine == "core" and args.fmu is not None:
+        return f"--fmu {str(args.fmu)!r} is for --engine fmu; --engine core runs the FMU's core in this process"
+    return None
+
+
 def scheduler_problem(address: str) -> str | None:
     """Why a Dask scheduler address is malformed (None when it is well formed): [tcp|tls|ws|wss|inproc]://
     host:port or host:port, the port a number in [1, 65535]."""
@@ -130,12 +137,14 @@ def cmd_run(args) -> int:
             return 2
         scenario.stop_time = args.stop_time
         scenario.step = min(scenario.step, args.stop_time)
-    why = _fmu_problem(args.fmu)
+    why = _engine_problem(args) or _fmu_problem(args.fmu)
     if why:
         print(f"droopstop: bad input: {why}", file=sys.stderr)
         return 2
-    install_exit_fix()
-    fmu = ensure_fmu(args.fmu)
+    fmu = None
+    if args.engine == "fmu":
+        install_exit_fix()
+        fmu = ensure_fmu(args.fmu)
     runs = max(1, len(scenario.methods)) if scenario.kind == "compare" else 1
     update, close = _progress(scenario.stop_time * runs, not args.no_progress)
     done = {"offset": 0.0, "last": 0.0}
@@ -150,7 +159,7 @@ def cmd_run(args) -> int:
 
     tic = time.perf_counter()
     try:
-        outcome = run_scenario(scenario, fmu, args.out, progress)
+        outcome = run_scenario(scenario, fmu, args.out, progress, engine=args.engine)
     finally:
         close()
     wall = time.perf_counter() - tic
@@ -258,7 +267,11 @@ def cmd_envelope(args) -> int:
     except ScenarioError as exc:
         print(f"droopstop: bad scenario: {exc}", file=sys.stderr)
         return 2
-    why = _fmu_problem(args.fmu) or (args.scheduler is not None and scheduler_problem(args.scheduler))
+    why = (
+        _engine_problem(args)
+        or _fmu_problem(args.fmu)
+        or (args.scheduler is not None and scheduler_problem(args.scheduler))
+    )
     if why:
         print(f"droopstop: bad input: {why}", file=sys.stderr)
         return 2
@@ -270,8 +283,10 @@ def cmd_envelope(args) -> int:
         except ScenarioError as exc:
             print(f"droopstop: bad input: {exc}", file=sys.stderr)
             return 2
-    install_exit_fix()
-    fmu = ensure_fmu(args.fmu)
+    fmu = None
+    if args.engine == "fmu":
+        install_exit_fix()
+        fmu = ensure_fmu(args.fmu)
     tic = time.perf_counter()
     try:
         result = sweep(
@@ -283,6 +298,7 @@ def cmd_envelope(args) -> int:
             resume=args.resume,
             progress=not args.no_progress,
             dashboard=args.dashboard,
+            engine=args.engine,
         )
     except ScenarioError as exc:
         print(f"droopstop: bad input: {exc}", file=sys.stderr)
@@ -314,6 +330,12 @@ def main(argv=None) -> int:
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--stop-time", type=float, default=None, help="end the run earlier than the scenario [s]")
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="fmu",
+        help="fmu (default): through the FMU in FMPy; core: the FMU's core in this process (the same numbers)",
+    )
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("envelope", help="sweep wind speed and azimuth on Dask: the safe-engagement envelope")
     p.add_argument("scenario", help="an envelope scenario file, or the name of one in scenarios/")
@@ -333,6 +355,13 @@ def main(argv=None) -> int:
         help="address of the embedded cluster's dashboard (default: localhost, a free port)",
     )
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="fmu",
+        help="fmu (default): every case through the FMU in FMPy; core: the FMU's core in the workers (the same "
+        "numbers, faster)",
+    )
     p.set_defaults(func=cmd_envelope)
     p = sub.add_parser("list", help="list the scenarios")
     p.add_argument("--dir", type=Path, default=SCENARIOS)

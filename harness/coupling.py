@@ -1,4 +1,5 @@
-"""The FMPy coupling loop: one FMU, one instance per blade, rotor-speed and airwake sources.
+"""The coupling loop: one instance per blade, rotor-speed and airwake sources, through the FMU in
+FMPy (``engine='fmu'``) or through the FMU's core in this process (``engine='core'``).
 
 At each communication point t_k = t_0 + k h (FMPy's grid), for every blade::
 
@@ -7,7 +8,9 @@ At each communication point t_k = t_0 + k h (FMPy's grid), for every blade::
     setReal(all inputs)  ->  doStep(t_k, t_{k+1} - t_k)  ->  getReal/Integer/Boolean(all outputs)
 
 The FMU is extracted and its model description read once; the instances are FMPy ``FMU2Slave``
-objects of the same extracted folder, stepped one after the other (an instance's state is its
+objects of the same extracted folder (or, engine 'core', :class:`droopstop.cosim.BladeCoSim`
+objects: what the FMU runs, set and read by the same FMI names, so both engines give the same
+numbers, tests/test_engines.py), stepped one after the other (an instance's state is its
 own: tests/test_harness.py checks that interleaved instances equal a single one).  A discarded or
 failed step ends the run: the rows computed so far are kept and the FMU's logged reason is the
 run's message; a run is 'finished' only if every blade reached the stop time.
@@ -22,7 +25,7 @@ import numpy as np
 
 from droopstop.cosim import INPUTS, MAX_STATIONS, OUTPUTS
 
-__all__ = ["Coupling", "CouplingResult", "BladeSpec"]
+__all__ = ["Coupling", "CouplingResult", "BladeSpec", "ENGINES", "blade_specs"]
 
 
 @dataclass
@@ -56,23 +59,122 @@ class CouplingResult:
         return self.status == "finished"
 
 
-class Coupling:
-    """Load ``fmu`` once and run blades through it (see the module docstring)."""
+ENGINES = ("fmu", "core")
 
-    def __init__(self, fmu):
+
+class InstanceFailed(RuntimeError):
+    """An instance's call that failed; the text is what the run's message says after the call."""
+
+
+class _FMUInstance:
+    """One blade as an FMPy ``FMU2Slave`` of the coupling's extracted FMU."""
+
+    def __init__(self, coupling, b: BladeSpec, stop_time: float):
+        from fmpy.fmi1 import FMICallException
+        from fmpy.fmi2 import FMU2Slave
+
+        self.c, self.name, self._error = coupling, b.name, FMICallException
+        self.slave = None
+        try:
+            where = dict(unzipDirectory=coupling.dir, modelIdentifier="DroopStopBlade")
+            s = FMU2Slave(guid=coupling.md.guid, instanceName=b.name, **where)
+            s.instantiate(callbacks=coupling._callbacks_for(b.name), loggingOn=True)
+            self.slave = s
+            s.setupExperiment(startTime=0.0, stopTime=stop_time)
+            s.enterInitializationMode()
+            coupling._set(s, {**b.parameters, "rotor.azimuth0": b.azimuth0})
+            s.exitInitializationMode()
+            r = np.array(s.getReal(coupling.radius_vr))
+        except FMICallException as exc:
+            self.close(terminate=False)
+            raise InstanceFailed(f"({exc}): {coupling._reason(b.name)}") from None
+        self.radii = r[r > 0]
+
+    def step(self, t: float, h: float, u: np.ndarray) -> None:
+        try:
+            self.slave.setReal(self.c.input_vr, u.tolist())
+            self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        except self._error as exc:
+            raise InstanceFailed(f"({exc}): {self.c._reason()}") from None
+
+    def read(self) -> dict:
+        c, s = self.c, self.slave
+        out = {}
+        out.update(zip(c.out[float], s.getReal(c.out_vr[float])))
+        out.update(zip(c.out[int], s.getInteger(c.out_vr[int])))
+        out.update(zip(c.out[bool], s.getBoolean(c.out_vr[bool])))
+        return out
+
+    def close(self, terminate: bool) -> None:
+        s, self.slave = self.slave, None
+        if s is None:
+            return
+        try:
+            if terminate:
+                s.terminate()
+        finally:
+            s.freeInstance()
+
+
+class _CoreInstance:
+    """One blade as a :class:`droopstop.cosim.BladeCoSim` in this process: the FMU's own core,
+    driven through the same FMI names, without FMPy and pythonfmu in between."""
+
+    def __init__(self, coupling, b: BladeSpec, stop_time: float):
+        from droopstop.cosim import BladeCoSim
+
+        self.c, self.name = coupling, b.name
+        try:
+            self.core = BladeCoSim.create({**b.parameters, "rotor.azimuth0": b.azimuth0}, 0.0, stop_time)
+        except ValueError as exc:
+            coupling.log.append((b.name, 3, "logStatusError", f"initialisation refused: {exc}"))
+            raise InstanceFailed(f"(BladeCoSim.create): {exc}") from None
+        for w in self.core.warnings:
+            coupling.log.append((b.name, 1, "logDroopStop", w))
+        r = np.array(self.core.radii)
+        self.radii = r[r > 0]
+        self._names = coupling.input_names
+
+    def step(self, t: float, h: float, u: np.ndarray) -> None:
+        self.core.set_inputs(dict(zip(self._names, u.tolist())))
+        ok, msg = self.core.do_step(t, h)
+        if not ok:
+            self.c.log.append((self.name, 3, "logStatusDiscard", msg))
+            raise InstanceFailed(f"(do_step): {msg}")
+
+    def read(self) -> dict:
+        o = self.core.outputs
+        return {name: o[name] for name in self.c.out_names}
+
+    def close(self, terminate: bool) -> None:
+        pass
+
+
+class Coupling:
+    """Run blades through ``fmu`` (loaded once; ``engine='fmu'``) or through the FMU's core in
+    this process (``engine='core'``, no FMU needed): the same loop, inputs and outputs by their FMI
+    names (see the module docstring)."""
+
+    def __init__(self, fmu=None, engine: str = "fmu"):
+        if engine not in ENGINES:
+            raise ValueError(f"engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
+        self.engine = engine
+        self.input_names = [i.name for i in INPUTS]
+        self.out = {kind: [o.name for o in OUTPUTS if o.kind is kind] for kind in (float, int, bool)}
+        self.out_names = [o.name for o in OUTPUTS]
+        self.log: list = []
+        self._callbacks = []
+        self.fmu = None if fmu is None else str(fmu)
+        if engine == "core":
+            return
         from fmpy import extract, read_model_description
 
-        self.fmu = str(fmu)
         self.md = read_model_description(self.fmu)
         self.dir = extract(self.fmu)
         self.vars = {v.name: v for v in self.md.modelVariables}
-        self.input_names = [i.name for i in INPUTS]
         self.input_vr = [self.vars[n].valueReference for n in self.input_names]
-        self.out = {kind: [o.name for o in OUTPUTS if o.kind is kind] for kind in (float, int, bool)}
         self.out_vr = {kind: [self.vars[n].valueReference for n in names] for kind, names in self.out.items()}
         self.radius_vr = [self.vars[f"aero.station[{k}].radius"].valueReference for k in range(1, MAX_STATIONS + 1)]
-        self.log: list = []
-        self._callbacks = []
 
     def _callbacks_for(self, name):
         from .fmu_run import logging_callbacks
@@ -101,43 +203,29 @@ class Coupling:
     def run(self, blades, stop_time, step, rpm, airwake, pitch=(0.0, 0.0, 0.0), radius=1.0, progress=None):
         """Run ``blades`` (list of :class:`BladeSpec`) from 0 to ``stop_time`` [s] in steps of ``step``
         [s]; ``rpm(t)`` [rad/s], ``airwake`` an :class:`~harness.sources.Airwake`.  Never raises for a
-        failing FMU: the failure is in the result."""
-        from fmpy.fmi1 import FMICallException
-        from fmpy.fmi2 import FMU2Slave
-
+        failing instance: the failure is in the result."""
         n = int(round(stop_time / step))
         times = np.arange(n + 1) * step
         times[-1] = stop_time
-        slaves, failed, message = [], False, ""
+        instances, failed, message = [], False, ""
         wind_u, wind_v = airwake.wind
         rows = {b.name: [] for b in blades}
         speeds, mids = [], {b.name: [] for b in blades}
         radii = {}
+        make = _FMUInstance if self.engine == "fmu" else _CoreInstance
         try:
             for b in blades:
-                s = FMU2Slave(
-                    guid=self.md.guid, unzipDirectory=self.dir, modelIdentifier="DroopStopBlade", instanceName=b.name
-                )
-                s.instantiate(callbacks=self._callbacks_for(b.name), loggingOn=True)
-                slaves.append(s)
-                s.setupExperiment(startTime=0.0, stopTime=stop_time)
-                s.enterInitializationMode()
-                self._set(s, {**b.parameters, "rotor.azimuth0": b.azimuth0})
-                s.exitInitializationMode()
-                r = np.array(s.getReal(self.radius_vr))
-                radii[b.name] = r[r > 0]
-        except FMICallException as exc:
-            failed, message = True, f"initialisation of {b.name} failed ({exc}): {self._reason(b.name)}"
+                inst = make(self, b, stop_time)
+                instances.append(inst)
+                radii[b.name] = inst.radii
+        except InstanceFailed as exc:
+            failed, message = True, f"initialisation of {b.name} failed {exc}"
         except Exception as exc:  # noqa: BLE001 - report, keep what we have
             failed, message = True, f"initialisation failed: {type(exc).__name__}: {exc}"
 
         def record(k):
-            for b, s in zip(blades, slaves):
-                out = {}
-                out.update(zip(self.out[float], s.getReal(self.out_vr[float])))
-                out.update(zip(self.out[int], s.getInteger(self.out_vr[int])))
-                out.update(zip(self.out[bool], s.getBoolean(self.out_vr[bool])))
-                rows[b.name].append(out)
+            for b, inst in zip(blades, instances):
+                rows[b.name].append(inst.read())
 
         k_done = -1
         if not failed:
@@ -151,7 +239,7 @@ class Coupling:
                 for k in range(n):
                     t, t1 = float(times[k]), float(times[k + 1])
                     omega = rpm(t)
-                    for b, s in zip(blades, slaves):
+                    for b, inst in zip(blades, instances):
                         r = radii[b.name]
                         psi = rows[b.name][-1]["rotor.azimuth"]
                         vz = airwake.vertical(t, r, psi, b.hub, radius) if len(r) else np.zeros(0)
@@ -159,8 +247,7 @@ class Coupling:
                         u = np.zeros(len(self.input_names))
                         u[0], u[1], u[2], u[3], u[4], u[5] = omega, pitch[0], pitch[1], pitch[2], wind_u, wind_v
                         u[6 : 6 + len(vz)] = vz
-                        s.setReal(self.input_vr, u.tolist())
-                        s.doStep(currentCommunicationPoint=t, communicationStepSize=t1 - t)
+                        inst.step(t, t1 - t, u)
                     record(k + 1)
                     speeds.append(omega)
                     for b in blades:
@@ -169,17 +256,15 @@ class Coupling:
                     k_done = k + 1
                     if progress is not None:
                         progress(t1)
-            except FMICallException as exc:
+            except InstanceFailed as exc:
                 failed = True
-                message = f"step to t = {float(times[k_done + 1])!r} s failed ({exc}): {self._reason()}"
+                message = f"step to t = {float(times[k_done + 1])!r} s failed {exc}"
             except Exception as exc:  # noqa: BLE001 - a source that fails (an off-grid table) ends the run
                 failed = True
                 message = f"step to t = {float(times[k_done + 1])!r} s failed: {type(exc).__name__}: {exc}"
-        for s in slaves:
+        for inst in instances:
             try:
-                if not failed:
-                    s.terminate()
-                s.freeInstance()
+                inst.close(terminate=not failed)
             except Exception:  # noqa: BLE001, S110 - the run's outcome is already decided
                 pass
         t_rows = times[: k_done + 1]

@@ -171,10 +171,15 @@ def _envelope(path: Path, doc: dict) -> Envelope:
 _LOADED: dict = {}  # per worker process: FMU digest -> Coupling (the FMU is extracted and loaded once)
 
 
-def _coupling(fmu_bytes: bytes):
+def _coupling(fmu_bytes: bytes | None):
     from .coupling import Coupling
     from .fmu_run import install_exit_fix
 
+    if fmu_bytes is None:  # the in-process core engine
+        c = _LOADED.get("core")
+        if c is None:
+            c = _LOADED["core"] = Coupling(None, "core")
+        return c
     key = hashlib.sha256(fmu_bytes).hexdigest()
     c = _LOADED.get(key)
     if c is None:
@@ -190,8 +195,9 @@ class CaseFailed(RuntimeError):
     """A case whose run failed (raised so that Dask retries it once)."""
 
 
-def run_case(fmu_bytes: bytes, base, kind: str, speed_kt: float, azimuth_deg: float) -> dict:
-    """One envelope case: the base scenario in this wind; the row of cases.csv (raises CaseFailed)."""
+def run_case(fmu_bytes: bytes | None, base, kind: str, speed_kt: float, azimuth_deg: float) -> dict:
+    """One envelope case: the base scenario in this wind; the row of cases.csv (raises CaseFailed).
+    ``fmu_bytes``: the FMU to run it through, or None for the FMU's core in this process."""
     from .coupling import blade_specs
 
     tic = time.perf_counter()
@@ -320,11 +326,18 @@ def sweep(
     progress=True,
     dashboard="127.0.0.1:0",
     log=print,
+    engine: str = "fmu",
 ) -> dict:
     """Run the envelope's cases not yet in ``out/<name>/cases.csv``; returns counts and paths.
 
     ``workers``: processes of the embedded cluster (default one per core); 0 runs the cases
-    serially in this process, without Dask.  ``scheduler``: the address of an existing cluster."""
+    serially in this process, without Dask.  ``scheduler``: the address of an existing cluster.
+    ``engine``: 'fmu' runs every case through ``fmu`` in FMPy, 'core' through the FMU's core in
+    the worker (``fmu`` unused; the same rows but the wall times, tests/test_engines.py)."""
+    from .coupling import ENGINES
+
+    if engine not in ENGINES:
+        raise ScenarioError(f"engine {engine!r} is not allowed; allowed: {', '.join(ENGINES)}")
     folder = Path(out) / envelope.name
     store_path = folder / "cases.csv"
     if store_path.exists() and not resume:
@@ -337,7 +350,7 @@ def sweep(
     done = read_cases(store_path)
     todo = [c for c in envelope.cases() if c[0] not in done]
     log(f"{envelope.name}: {len(envelope.cases())} cases, {len(done)} already done, {len(todo)} to run")
-    fmu_bytes = Path(fmu).read_bytes()
+    fmu_bytes = Path(fmu).read_bytes() if engine == "fmu" else None
     bar = None
     if progress and todo:
         from tqdm import tqdm
@@ -388,7 +401,7 @@ def sweep(
             try:
                 if client.dashboard_link:
                     log(f"Dask dashboard: {client.dashboard_link}")
-                blob = client.scatter(fmu_bytes, broadcast=True)
+                blob = None if fmu_bytes is None else client.scatter(fmu_bytes, broadcast=True)
                 bases = {k: client.scatter(b, broadcast=True) for k, b in envelope.bases.items()}
                 futures = {}
                 for cid, kind, v, a in todo:
@@ -472,8 +485,7 @@ def _polar_chart(envelope: Envelope, grids: dict, path: Path):
     a_edges = np.concatenate([az_sorted - np.concatenate([[da[-1]], da[:-1]]) / 2, [az_sorted[-1] + da[-1] / 2]])
     dv = np.diff(v) if len(v) > 1 else np.array([5.0])
     v_edges = np.concatenate([[max(0.0, v[0] - dv[0] / 2)], (v[:-1] + v[1:]) / 2, [v[-1] + dv[-1] / 2]])
-    cmap = ListedColormap(["#3a9d4a", "#d6342c"])
-    cmap.set_bad("#bbbbbb")
+    cmap = ListedColormap(["#3a9d4a", "#d6342c"]).with_extremes(bad="#bbbbbb")
     for ax, kind in zip(axes, kinds):
         S = np.ma.masked_invalid(grids[kind][:, order])
         T, R = np.meshgrid(np.radians(a_edges), v_edges)

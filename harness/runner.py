@@ -140,16 +140,18 @@ def _has_peaks(reference: dict) -> bool:
                                         "snap_up_over_L"))
 
 
-def run_scenario(scenario, fmu, out: Path, progress=None) -> RunOutcome:
-    """Run ``scenario`` through ``fmu`` and write ``out/<name>/``."""
+def run_scenario(scenario, fmu, out: Path, progress=None, engine: str = "fmu") -> RunOutcome:
+    """Run ``scenario`` through ``fmu`` (or, ``engine='core'``, through the FMU's core in this
+    process; ``fmu`` unused) and write ``out/<name>/``."""
     folder = Path(out) / scenario.name
-    coupling = Coupling(fmu)
+    coupling = Coupling(fmu if engine == "fmu" else None, engine)
     L = scenario.length
     beta_ds = scenario.droop_stop_angle
     summary = {
         "scenario": scenario.name,
         "description": scenario.description,
         "kind": scenario.kind,
+        "engine": engine,
         "stop_time_s": scenario.stop_time,
         "step_s": scenario.step,
         "blade_length_m": L,
