@@ -224,6 +224,7 @@ def engaged_h46(method="swap_on", **kw):
     return unit, rotor_defaults("h46_blade")["nominal_speed"]
 
 
+@pytest.mark.cpu_sensitive
 def test_a_stop_retracting_under_the_resting_blade_creates_no_energy():
     unit, nr = engaged_h46()
     s = unit.solver
@@ -235,7 +236,10 @@ def test_a_stop_retracting_under_the_resting_blade_creates_no_energy():
     ev = s.events[-1]
     assert ev.kind == "retract" and ev.stop == "droop" and ev.energy_jump >= 0
     after = s.outputs()
-    assert after["mechanical"] <= before["mechanical"] + 1e-12
+    # the release keeps the state exactly; the two energies are the same state's summed in two
+    # bases, equal up to round-off, which the H-46's stiff hub makes about 1e-11 of the energy:
+    # +1.4e-9 J of -253.34 J under OPENBLAS_CORETYPE=Sandybridge, < 1e-12 J under SkylakeX
+    assert after["mechanical"] <= before["mechanical"] + 2e-11 * abs(before["mechanical"])
     e1 = after["mechanical"] + after["dissipated"] + after["impact_loss"] - after["external_work"]
     assert e1 == pytest.approx(e0, abs=1e-9 * abs(e0))
 
