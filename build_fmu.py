@@ -185,7 +185,12 @@ def build(
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         pkg = tmp / "droopstop"
-        shutil.copytree(PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+        shutil.copytree(PACKAGE, pkg, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "*.so"))
+        # the compiled step (droopstop.kernel), built with the guard's compiler: the FMU loads it
+        # from its own resources, so a fresh process compiles nothing
+        from droopstop.kernel import compile_to
+
+        compile_to(pkg / "kernel", cc=shutil.which("gcc") or shutil.which("cc"))
         _documentation(tmp / "documentation")
         fmu = FmuBuilder.build_FMU(
             script,

@@ -1,24 +1,29 @@
 """Benchmark: a 15 s H-46 engagement of one blade (rotor speed 0 -> 30 %NR, 40 kt headwind, default
-aerodynamic stations, swap_on) with a 5 ms communication step.  Targets: >= 100x real time through
-the library, >= 50x through FMPy.
+aerodynamic stations) with a 5 ms communication step, through the compiled step (droopstop.kernel)
+and through the numpy reference.  Issue 15's targets: library >= 300x real time, the FMU through
+FMPy >= 60x, (FMU - floor) / library <= 1.3.
 
     python benchmarks/bench_engage.py [--repeats 3] [--methods swap_on,swap_off] [--write]
 
-Measured side by side, alternating within each repeat (medians reported):
+Measured side by side, alternating within each repeat (best and median reported):
 
 * library: :class:`droopstop.rotor.RotorRun` stepped in 5 ms intervals with the inputs held, a row of
-  outputs recorded after each (built from the preset each time);
-* core: :class:`droopstop.cosim.BladeCoSim` (the FMU's core: input checks, FMI names) stepped the
-  same way, all outputs read after each step;
+  outputs recorded after each (built from the preset each time); compiled and reference;
+* core: :class:`droopstop.cosim.BladeCoSim` (the FMU's core: input checks, FMI names, the harness's
+  ``--engine core``) stepped the same way, all outputs read after each step;
 * FMU: ``fmpy.simulate_fmu`` with the inputs as an FMPy input table, warm (extracted once, model
-  description read once, validate=False), 3000 steps;
+  description read once, validate=False), 3000 steps; compiled and reference;
 * floor: the same FMPy run of the no-physics twin (``benchmarks/floor_fmi2_slave.py``, same
   variables and packaging): what FMPy and pythonfmu cost by themselves.
+
+The kernel is switched per run with ``DROOPSTOP_KERNEL`` (``droopstop.kernel.reset``): the FMU
+runs in this process, so its core is this process's ``droopstop``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import sys
@@ -48,6 +53,14 @@ PITCH = 3.0 * DEG
 
 def speed(t):
     return 0.30 * NR * t / T_END
+
+
+def with_kernel(on: bool) -> None:
+    """Select the compiled step (on) or the numpy reference for the runs built next."""
+    import droopstop.kernel as kernel
+
+    os.environ["DROOPSTOP_KERNEL"] = "compiled" if on else "reference"
+    kernel.reset()
 
 
 def params(method):
@@ -85,6 +98,14 @@ def core(method):
 
 
 def components(n=2000):
+    with_kernel(False)
+    try:
+        return _components(n)
+    finally:
+        with_kernel(True)
+
+
+def _components(n=2000):
     """Median-free per-call costs [s] of the pieces of one communication step, measured in a typical
     state (8 s into the engagement): the aerodynamic load, a 5 ms advance with it held, the outputs."""
     blade = get_preset("h46_blade", droop_stop_angle=-1.25 * DEG, flap_stop_angle=1.5 * DEG)
@@ -168,48 +189,57 @@ def main(argv=None) -> int:
 
         rows = []
         for method in methods:
-            times = {k: [] for k in ("library", "core", "fmu", "floor")}
+            runs = {
+                "library": lambda m=method: library(m),
+                "library_ref": lambda m=method: library(m),
+                "core": lambda m=method: core(m),
+                "fmu": lambda m=method: fmpy_run("fmu", m),
+                "fmu_ref": lambda m=method: fmpy_run("fmu", m),
+                "floor": lambda m=method: fmpy_run("floor", m),
+            }
+            times = {k: [] for k in runs}
             for _ in range(args.repeats):
-                for key, fn in (
-                    ("library", lambda m=method: library(m)),
-                    ("core", lambda m=method: core(m)),
-                    ("fmu", lambda m=method: fmpy_run("fmu", m)),
-                    ("floor", lambda m=method: fmpy_run("floor", m)),
-                ):
+                for key, fn in runs.items():
+                    with_kernel(not key.endswith("_ref"))
                     tic = time.perf_counter()
                     fn()
                     times[key].append(time.perf_counter() - tic)
+            with_kernel(True)
             med = {k: statistics.median(v) for k, v in times.items()}
+            best = {k: min(v) for k, v in times.items()}
             h = library(method)
             contacts = sum(1 for e in h.events if e.kind == "contact")
-            rows.append((method, med, contacts, float(h["tip_deflection"].min())))
+            rows.append((method, med, best, contacts, float(h["tip_deflection"].min())))
     lines = [
         f"## bench_engage ({time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
-        f"medians of {args.repeats})",
+        f"median (best) of {args.repeats}, load average {os.getloadavg()[0]:.2f} at the start)",
         "",
         f"15 s H-46 engagement of one blade: 0 -> 30 %NR ({0.30 * NR:.2f} rad/s), 40 kt headwind, 3 deg collective, "
-        f"{15} aerodynamic stations, 5 ms communication step (3000 steps).  Real-time factor = 15 s / wall time; "
-        "targets >= 100x (library), >= 50x (FMPy).",
+        f"{15} aerodynamic stations, 5 ms communication step (3000 steps).  x RT = 15 s / wall time (median).  "
+        "compiled: droopstop.kernel; reference: DROOPSTOP_KERNEL=reference.  Targets: library >= 300x, FMU >= 60x, "
+        "(FMU - floor) / library <= 1.3.",
         "",
-        "| method | library | x RT | core | x RT | FMU via FMPy | x RT | floor FMU | FMU / floor | contacts "
-        "| min tip [m] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| method | library compiled | x RT | library reference | core compiled | FMU compiled | x RT "
+        "| FMU reference | floor FMU | (FMU - floor) / library | contacts | min tip [m] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for method, med, contacts, tip in rows:
+
+    def ms(key, med, best):
+        return f"{med[key] * 1e3:.0f} ({best[key] * 1e3:.0f}) ms"
+
+    for method, med, best, contacts, tip in rows:
         lines.append(
-            f"| {method} | {med['library'] * 1e3:.0f} ms | {T_END / med['library']:.0f} | {med['core'] * 1e3:.0f} ms | "
-            f"{T_END / med['core']:.0f} | {med['fmu'] * 1e3:.0f} ms | {T_END / med['fmu']:.0f} | "
-            f"{med['floor'] * 1e3:.0f} ms | {med['fmu'] / med['floor']:.2f} | {contacts} | {tip:.3f} |"
+            f"| {method} | {ms('library', med, best)} | {T_END / med['library']:.0f} | {ms('library_ref', med, best)} "
+            f"| {ms('core', med, best)} | {ms('fmu', med, best)} | {T_END / med['fmu']:.0f} | "
+            f"{ms('fmu_ref', med, best)} | {ms('floor', med, best)} | "
+            f"{(med['fmu'] - med['floor']) / med['library']:.2f} | {contacts} | {tip:.3f} |"
         )
     comp = components()
     lines += [
         "",
-        "What one 5 ms step costs (swap_on, a typical state, per call): "
+        "What one 5 ms step costs (swap_on, a typical state, per call, reference path): "
         + ", ".join(f"{k} {v * 1e6:.0f} us" for k, v in comp.items() if k != "rollback")
-        + f".  With the advance (which includes the load) and the outputs alone, 3000 steps take at least "
-        f"{3000 * (comp['advance 5 ms (load evaluated and held)'] + comp['outputs']) * 1e3:.0f} ms: "
-        f"{T_END / (3000 * (comp['advance 5 ms (load evaluated and held)'] + comp['outputs'])):.0f}x real time "
-        "before anything else; the no-physics floor FMU alone is the FMPy column's lower bound.",
+        + ".",
     ]
     text = "\n".join(lines)
     print(text)

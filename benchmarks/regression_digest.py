@@ -138,10 +138,26 @@ def cosim_reference(alias: dict) -> dict:
 
 
 def all_digests(alias: dict | None = None) -> dict:
+    """The digests of the numpy reference: the compiled step (droopstop.kernel) is switched off
+    while they are computed (tests/test_kernel.py checks the kernel against the reference)."""
+    import os
+
+    import droopstop.kernel as kernel
+
     alias = alias or {}
     d = {}
-    for fn in (drop_cases, rotor_cases, other_cases, cosim_reference):
-        d.update(fn(alias))
+    before = os.environ.get("DROOPSTOP_KERNEL")
+    os.environ["DROOPSTOP_KERNEL"] = "reference"
+    kernel.reset()
+    try:
+        for fn in (drop_cases, rotor_cases, other_cases, cosim_reference):
+            d.update(fn(alias))
+    finally:
+        if before is None:
+            del os.environ["DROOPSTOP_KERNEL"]
+        else:
+            os.environ["DROOPSTOP_KERNEL"] = before
+        kernel.reset()
     return d
 
 

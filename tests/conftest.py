@@ -70,3 +70,17 @@ from droopstop.diagnostics import openblas_core  # noqa: E402,F401 - used by tes
 def pytest_report_header(config):
     want = os.environ.get("OPENBLAS_CORETYPE", "")
     return f"OpenBLAS kernels: {openblas_core() or 'unknown'}" + (f" (OPENBLAS_CORETYPE={want})" if want else "")
+
+
+# ---------------------------------------------------------------------------- the compiled step
+@pytest.fixture
+def reference_kernel(monkeypatch):
+    """Run the numpy reference path (DROOPSTOP_KERNEL=reference) for the objects built in the test:
+    for tests of the reference's own internals (which the compiled step short-cuts)."""
+    import droopstop.kernel as kernel
+
+    monkeypatch.setenv("DROOPSTOP_KERNEL", "reference")
+    kernel.reset()
+    yield
+    monkeypatch.delenv("DROOPSTOP_KERNEL")
+    kernel.reset()

@@ -68,7 +68,7 @@ def test_core_at_1ms_matches_the_library(method, n, max_step):
 
 
 @pytest.mark.parametrize("method,n", [("swap_on", 4), ("swap_off", 6)])
-def test_one_product_block_equals_the_general_block(monkeypatch, method, n):
+def test_one_product_block_equals_the_general_block(monkeypatch, reference_kernel, method, n):
     """The FMU's one-product block (_fast_block) against the general block path it short-cuts (at
     0.5 ms: the fast path takes communication steps of at most 16 internal steps, and swap_on's
     rule step is 5.9e-5 s)."""

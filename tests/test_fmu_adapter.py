@@ -281,7 +281,7 @@ def test_refused_step_leaves_the_state_unchanged():
     assert d.s.do_step(1e-3, 1e-3)
 
 
-def test_failed_solver_step_is_rolled_back(monkeypatch):
+def test_failed_solver_step_is_rolled_back(monkeypatch, reference_kernel):
     d = Driver()
     d.init()
     d.s.do_step(0.0, 1e-3)

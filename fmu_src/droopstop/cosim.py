@@ -32,6 +32,7 @@ from . import __version__
 from . import variables as _variables
 from .build import build_unit
 from .dynamics import DROOP, FLAP, ImpactSystem
+from .kernel import status as kernel_status
 from .methods import METHODS, get_method
 from .presets import get_preset, rotor_defaults, stop_angles
 from .rotor import RotorInputs, RotorRun, StopSchedule
@@ -247,6 +248,9 @@ class BladeCoSim:
             p["flapStop.engageSpeed"],
         )
         self.run = RotorRun(unit, self.nominal_speed, p["solver.speedResolution"], schedule, p["rotor.azimuth0"])
+        why = kernel_status()
+        if self.run.kernel is None and why.startswith("the compiled step is not available"):
+            self.warnings.append(why)  # the FMU logs it at initialisation
         self.solver.work_limit, self.solver.single_step_weight = work_limit_for(self.system)
         self.radii = [0.0] * MAX_STATIONS
         if self.aero is not None:
@@ -380,7 +384,8 @@ class BladeCoSim:
         solver = self.solver
         x, v, (diss, loss, work) = solver.point()
         st = solver.contact
-        y = self.system.outputs(st, x, v, solver.physical_load())
+        k = self.run.kernel
+        y = k.outputs() if k is not None and k.current else self.system.outputs(st, x, v, solver.physical_load())
         _, droop_contacts, last = self._count
         strain = y["strain"]
         moment = y["stop_moment"]

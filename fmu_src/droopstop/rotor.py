@@ -125,6 +125,10 @@ class RotorRun:
     psi: float = 0.0
 
     def __post_init__(self):
+        from .kernel import KernelStep
+
+        #: the compiled step (droopstop.kernel), None where it does not load or serve the method
+        self.kernel = KernelStep.for_run(self)
         if not (math.isfinite(self.nominal_speed) and self.nominal_speed > 0):
             raise ValueError(f"nominal rotor speed {self.nominal_speed!r} rad/s must be finite and > 0")
         if not (math.isfinite(self.resolution) and 0 <= self.resolution <= 0.05):
@@ -167,6 +171,8 @@ class RotorRun:
     def advance(self, t_end: float, inp: RotorInputs) -> tuple[bool, str]:
         """Advance to ``t_end`` [s] with the inputs held; on failure the state is rolled back."""
         solver = self.unit.solver
+        if self.kernel is not None and self.kernel.step(t_end, inp):
+            return True, ""
         t0 = solver.t
         cp = solver.checkpoint()
         hook = solver.state_load
@@ -205,7 +211,8 @@ class RotorRun:
     def _row(self):
         solver, system = self.unit.solver, self.unit.system
         x, v, (diss, loss, work) = solver.point()
-        y = system.outputs(solver.contact, x, v, solver.physical_load())
+        k = self.kernel
+        y = k.outputs() if k is not None and k.current else system.outputs(solver.contact, x, v, solver.physical_load())
         mech = y["mechanical"]
         return (
             solver.t,

@@ -1,0 +1,358 @@
+"""The compiled communication step (issue 15): ``step.c`` next to this file, loaded with ctypes.
+
+One call does what :meth:`droopstop.rotor.RotorRun.advance` does for an event-free communication
+step of a Newmark method: the held load (aerodynamics and the rest of the centrifugal stiffness)
+from the state at the step's start, the acceleration of that load, the block of m internal steps
+through the stacked operator of :meth:`~droopstop.solvers.newmark.NewmarkSolver._block_ops`, the
+event scan of :func:`droopstop.events.first_hit`, the energy books and the outputs::
+
+    f = -(Omega^2 - Omega_q^2) K_G w + S_dr^T F_z'(w, w'),   g = T^T f
+    y = W [x, v, M^-1 (f_c + g - C v - K x)] + w + H g  ->  gaps, rates, damping roots, z1
+
+When a step may hold an event, the kernel changes nothing and the reference (numpy) path takes
+the step.  The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects
+it, and it is what runs wherever the kernel cannot be loaded (no compiler, another platform),
+after one logged warning.
+
+Where the library comes from, first found:
+
+1. ``_step-<source hash>-<machine>.so`` next to ``step.c`` (``build_fmu.py`` compiles it into the
+   FMU with the guard's compiler);
+2. the same name in the user cache (``$DROOPSTOP_CACHE``, default ``~/.cache/droopstop``),
+   compiled there at first use with ``$CC`` (default gcc or cc), atomically.
+
+The file name carries the SHA-256 of ``step.c``: an edited source never loads a stale binary.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import logging
+import math
+import os
+import platform
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["load", "status", "KernelStep", "SOURCE", "library_name", "compile_to", "reset"]
+
+LOG = logging.getLogger("droopstop.kernel")
+SOURCE = Path(__file__).with_name("step.c")
+VERSION = 1
+#: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
+CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
+NOUT = 7  # outputs before the strains (step.c)
+
+_D = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int)
+
+
+class _Plan(ctypes.Structure):
+    _fields_ = (
+        [(k, ctypes.c_int) for k in ("n", "N", "ns", "m", "n_ev", "n_u", "r", "nl", "ng")]
+        + [(k, ctypes.c_int) for k in ("has_load", "has_aero", "has_minv", "stop_kind")]
+        + [("h", ctypes.c_double)]
+        + [(k, _D) for k in ("fc", "C", "K", "Minv", "T", "o", "KGT", "KGo", "ST", "S1T", "S1o", "STdr")]
+        + [(k, _D) for k in ("radii", "twist_shape")]
+        + [
+            (k, ctypes.c_double)
+            for k in ("q_factor", "twist", "lift_slope", "cd0", "drag_rise", "sin_stall", "sin_hi", "plate_normal")
+        ]
+        + [(k, _D) for k in ("W", "w", "H")]
+        + [(k, _I) for k in ("falling", "inside", "loaded")]
+        + [("lrow", _D), ("L", _D), ("off", _D)]
+        + [(k, ctypes.c_double) for k in ("oKo", "stop_angle", "K_beta")]
+        + [("reaction_load", _D)]
+    )
+
+
+def _source_hash() -> str:
+    return hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
+
+
+def library_name() -> str:
+    """File name of the compiled kernel for this source and machine."""
+    return f"_step-{_source_hash()}-{platform.system().lower()}-{platform.machine().lower()}.so"
+
+
+def compile_to(folder: Path, cc: str | None = None) -> Path:
+    """Compile ``step.c`` into ``folder/library_name()`` (atomically); returns the path.  Raises
+    OSError naming the compiler and its message when it cannot."""
+    cc = cc or os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    if not cc:
+        raise OSError("no C compiler found (set CC, or install gcc)")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    target = folder / library_name()
+    fd, tmp = tempfile.mkstemp(prefix=".step-", suffix=".so", dir=folder)
+    os.close(fd)
+    try:
+        cmd = [cc, *CFLAGS, "-o", tmp, str(SOURCE), "-lm"]
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        except (OSError, subprocess.SubprocessError) as exc:
+            raise OSError(f"compiling the kernel with {cc!r} failed: {exc}") from None
+        if proc.returncode != 0:
+            raise OSError(f"compiling the kernel with {cc!r} failed: {proc.stderr.strip()[:500]}")
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("DROOPSTOP_CACHE") or Path.home() / ".cache" / "droopstop")
+
+
+_STATE = {"lib": None, "tried": False, "why": ""}
+
+
+def reset() -> None:
+    """Forget the loaded kernel (the next :func:`load` looks again; for tests)."""
+    _STATE.update(lib=None, tried=False, why="")
+
+
+def _open(path: Path):
+    lib = ctypes.CDLL(str(path))
+    if lib.ds_kernel_version() != VERSION:
+        raise OSError(f"{path} is kernel version {lib.ds_kernel_version()}, not {VERSION}")
+    lib.ds_step.restype = ctypes.c_int
+    # addresses as plain integers: converting arrays to ctypes pointers costs more than the step
+    lib.ds_step.argtypes = [ctypes.c_void_p] * 9
+    return lib
+
+
+def load():
+    """The loaded kernel library, or None (the reference path runs).  Looks once per process; a
+    kernel that cannot be loaded is reported once, as a warning (see :func:`status`)."""
+    if _STATE["tried"]:
+        return _STATE["lib"]
+    _STATE["tried"] = True
+    choice = os.environ.get("DROOPSTOP_KERNEL", "compiled").strip().lower()
+    if choice == "reference":
+        _STATE["why"] = "the numpy reference, by DROOPSTOP_KERNEL=reference"
+        return None
+    if choice != "compiled":
+        _STATE["why"] = f"DROOPSTOP_KERNEL = {choice!r} is not 'compiled' or 'reference'; running the reference"
+        LOG.warning(_STATE["why"])
+        return None
+    name = library_name()
+    try:
+        for folder in (SOURCE.parent, _cache_dir()):
+            if (folder / name).is_file():
+                _STATE["lib"] = _open(folder / name)
+                break
+        else:
+            _STATE["lib"] = _open(compile_to(_cache_dir()))
+        _STATE["why"] = "compiled"
+    except OSError as exc:
+        _STATE["lib"] = None
+        _STATE["why"] = f"the compiled step is not available ({exc}); running the numpy reference (slower)"
+        LOG.warning(_STATE["why"])
+    return _STATE["lib"]
+
+
+def status() -> str:
+    """'compiled', or why the reference runs (after :func:`load`)."""
+    load()
+    return _STATE["why"]
+
+
+def _ptr(a):
+    return None if a is None else a.ctypes.data_as(_D)
+
+
+def _c(a, dtype=float):
+    return np.ascontiguousarray(a, dtype=dtype)
+
+
+class KernelStep:
+    """The compiled step of one :class:`~droopstop.rotor.RotorRun` (None from :meth:`for_run` when
+    the kernel is not loaded or the run's method is not a Newmark one)."""
+
+    def __init__(self, lib, run):
+        self.lib, self.run = lib, run
+        unit = run.unit
+        self.solver, self.system, self.model, self.aero = unit.solver, unit.system, unit.model, unit.aero
+        self._in = np.zeros(7)
+        self._vz = np.zeros(max(1, self.aero.n_stations if self.aero is not None else 1))
+        N = self.model.n_dof
+        self._f = np.zeros(N)
+        self._out = np.zeros(NOUT + len(self.system.gauges))
+        self._books = np.zeros(2)
+        self._addr = [a.ctypes.data for a in (self._in, self._vz, self._f, self._out, self._books)]
+        self._call = lib.ds_step
+        self._plans = {}
+        self.n_steps = 0  # communication steps taken by the kernel
+        self.n_reference = 0  # steps the kernel declined (an event may be inside)
+        self._z_out = None
+
+    @classmethod
+    def for_run(cls, run):
+        global _Config, _RUNNING, _FAST_STEPS
+        from ..dynamics import Config as _Config
+        from ..solvers.base import RUNNING as _RUNNING
+        from ..solvers.newmark import FAST_STEPS as _FAST_STEPS
+        from ..solvers.newmark import NewmarkSolver
+
+        lib = load()
+        if lib is None or not isinstance(run.unit.solver, NewmarkSolver):
+            return None
+        return cls(lib, run)
+
+    # ------------------------------------------------------------------ plans
+    def _plan(self, contact: int, h: float, m: int, has_load: bool):
+        solver, system = self.solver, self.system
+        ph = system.phases[contact]
+        key = (ph.key, h, m, has_load)
+        plan = self._plans.get(key)
+        if plan is not None:
+            return plan
+        op = solver._block_ops(contact, h, m)
+        W, w, n_ev, n_u = op[:4]
+        n, N = ph.n, self.model.n_dof
+        keep = {}
+
+        def arr(name, a, dtype=float):
+            keep[name] = _c(a, dtype)
+            return keep[name]
+
+        p = _Plan()
+        p.n, p.N, p.m, p.n_ev, p.n_u, p.r, p.h = n, N, m, n_ev, n_u, W.shape[0], h
+        p.fc, p.C, p.K = _ptr(arr("fc", ph.f)), _ptr(arr("C", ph.C)), _ptr(arr("K", ph.K))
+        p.has_minv = int(not (ph.diagonal or ph.unit_mass))
+        if p.has_minv:
+            p.Minv = _ptr(arr("Minv", np.linalg.inv(ph.M)))
+        p.T, p.o = _ptr(arr("T", ph.T)), _ptr(arr("o", ph.o))
+        p.W, p.w = _ptr(arr("W", W)), _ptr(arr("w", w))
+        p.has_load = int(has_load)
+        if has_load:
+            p.H = _ptr(arr("H", solver._held_rows(op, contact, h, m)))
+            KG = self.model.K_G
+            p.KGT, p.KGo = _ptr(arr("KGT", KG @ ph.T)), _ptr(arr("KGo", KG @ ph.o))
+        aero = self.aero
+        p.has_aero = int(aero is not None and has_load)
+        if p.has_aero:
+            af = aero.airfoil
+            p.ns = aero.n_stations
+            p.ST, p.S1T = _ptr(arr("ST", aero.S @ ph.T)), _ptr(arr("S1T", aero.S1 @ ph.T))
+            p.S1o, p.STdr = _ptr(arr("S1o", aero.S1 @ ph.o)), _ptr(arr("STdr", aero.ST_dr))
+            p.radii, p.twist_shape = _ptr(arr("radii", aero.radii)), _ptr(arr("tw", aero.twist_shape))
+            p.q_factor, p.twist = aero.q_factor, aero.twist
+            p.lift_slope, p.cd0, p.drag_rise = af.lift_slope, af.cd0, af.drag_rise
+            p.sin_stall, p.sin_hi = af.sin_stall, math.sin(af.stall_angle + af.stall_width)
+            p.plate_normal = af.plate_normal
+        falling = [int(ev.falling) for ev in ph.events]
+        inside = [int(ev.inside) for ev in ph.events]
+        loaded = [int(ev.load_row is not None) for ev in ph.events]
+        p.falling = arr("falling", falling or [0], np.intc).ctypes.data_as(_I)
+        p.inside = arr("inside", inside or [0], np.intc).ctypes.data_as(_I)
+        p.loaded = arr("loaded", loaded or [0], np.intc).ctypes.data_as(_I)
+        rows = [ev.load_row if ev.load_row is not None else np.zeros(N) for ev in ph.events] or [np.zeros(N)]
+        p.lrow = _ptr(arr("lrow", np.vstack(rows)))
+        ops = system._output_ops(contact)
+        p.nl, p.ng = ops["nl"], ops["ng"]
+        p.L, p.off = _ptr(arr("L", ops["L"])), _ptr(arr("off", ops["off"]))
+        p.oKo = ops["oKo"]
+        stop = ops["stop"]
+        p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
+        p.stop_angle = 0.0 if stop is None else stop
+        p.K_beta = self.model.K_beta
+        if ops["reaction_load"] is not None:
+            p.reaction_load = _ptr(arr("reaction_load", ops["reaction_load"]))
+        work = np.zeros(W.shape[0] + 5 * n + N + 6 * max(p.ns, 1))
+        plan = (ctypes.addressof(p), (p, keep, work), work.ctypes.data, 3 * n)
+        if len(self._plans) > 64:
+            self._plans.pop(next(iter(self._plans)))
+        self._plans[key] = plan
+        return plan
+
+    # ------------------------------------------------------------------ the step
+    def step(self, t_end: float, inp) -> bool:
+        """Take the communication step to ``t_end`` [s] with inputs ``inp`` (RotorInputs) if it is
+        event-free and needs no reconfiguration; False (nothing changed) otherwise."""
+        run, solver, system = self.run, self.solver, self.system
+        if solver.status_flag != _RUNNING or solver.loads.active or solver._work_end is not None:
+            return False
+        omega = float(inp.omega)
+        droop, flap = run.schedule.next(system.config, omega / run.nominal_speed)
+        q = run.resolution * run.nominal_speed
+        omega_q = omega if q == 0 else round(omega / q) * q
+        if _Config(omega_q, droop, flap) != system.config:
+            return False  # the reference reconfigures (new operators, a retracting stop)
+        rest = omega * omega - omega_q * omega_q
+        has_load = self.aero is not None or rest != 0
+        if not has_load and solver.f_held is not None:
+            return False  # the reference removes the held load (and recomputes the acceleration)
+        t0 = solver.t
+        if not t_end > t0:
+            return False
+        # the step plan of NewmarkSolver._plan and _advance_impl, without changing the solver
+        n0 = max(1, math.ceil((t_end - t0) / solver.dt * (1.0 - 1e-12)))
+        h = (t_end - t0) / n0
+        prev = solver._h_last
+        if abs(h - prev) <= 1e-9 * h:
+            h = prev
+        contact = solver.contact
+        key = system.phases[contact].key
+        if not (1 < n0 <= _FAST_STEPS and (h == prev or (key, h, n0) in solver._fast)):
+            return False
+        plan = self._plans.get((key, h, n0, has_load)) or self._plan(contact, h, n0, has_load)
+        p_addr, _keep, work, size = plan
+        cps, sps = math.cos(run.psi), math.sin(run.psi)
+        pitch, wind = inp.pitch, inp.wind
+        theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
+        self._in[:] = (omega, rest, cps, sps, float(wind[0]), float(wind[1]), theta0)
+        if self.aero is not None:
+            vz = np.asarray(inp.vz, float)
+            if vz.shape not in ((), (self.aero.n_stations,)):
+                return False  # the reference path reports it
+            self._vz[: self.aero.n_stations] = vz
+        z0 = solver.z
+        if z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
+            return False
+        z1 = np.empty(size)
+        a_in, a_vz, a_f, a_out, a_books = self._addr
+        if not self._call(p_addr, z0.ctypes.data, a_in, a_vz, z1.ctypes.data, a_f, a_out, a_books, work):
+            self.n_reference += 1
+            return False
+        solver._h_last = h
+        solver.z = z1
+        solver.t = t_end
+        solver.dissipated += float(self._books[0])
+        solver.n_steps += n0
+        if has_load:
+            solver.external_work += float(self._books[1])
+            solver.f_held = self._f.copy()
+            solver._held_gen = {}
+        run.psi += omega * (t_end - t0)
+        self.n_steps += 1
+        self._z_out = solver.z
+        return True
+
+    @property
+    def current(self) -> bool:
+        """The solver is still at the point of the kernel's last step (its outputs are its)."""
+        return self.solver.z is self._z_out
+
+    def outputs(self) -> dict:
+        """The outputs of the last step the kernel took (ImpactSystem.outputs' names)."""
+        o = self._out
+        ng = len(o) - NOUT
+        return {
+            "hinge_angle": float(o[0]),
+            "tip_deflection": float(o[1]),
+            "tip_velocity": float(o[2]),
+            "hinge_rate": float(o[3]),
+            "stop_moment": float(o[4]),
+            "mechanical": float(o[5]),
+            "root_moment": float(o[6]),
+            "strain": o[NOUT : NOUT + ng].tolist(),
+        }

@@ -1,0 +1,159 @@
+"""The compiled communication step (droopstop.kernel, issue 15) against the numpy reference
+(tier 1): the same runs through both, every output within 1e-10 of its range and the same contacts,
+on the five drops, the method comparison, h46_engage and h46_engage_deck, for every method the
+kernel serves; the forced and the failed fallback; the kernel shipped in the FMU."""
+
+from __future__ import annotations
+
+import logging
+import zipfile
+
+import numpy as np
+import pytest
+
+import droopstop.kernel as K
+from droopstop.cosim import OUTPUTS, BladeCoSim
+from harness.coupling import Coupling, blade_specs
+from harness.scenario import load_scenario
+
+from conftest import ROOT
+
+FLOATS = [o.name for o in OUTPUTS if o.kind is float]
+
+
+@pytest.fixture
+def engine(monkeypatch):
+    """engine(kind) selects the kernel ('compiled') or the reference for the objects built next."""
+
+    def select(kind):
+        monkeypatch.setenv("DROOPSTOP_KERNEL", kind)
+        K.reset()
+
+    yield select
+    monkeypatch.delenv("DROOPSTOP_KERNEL", raising=False)
+    K.reset()
+
+
+def _run(scenario, method=None, kind="compiled"):
+    params = dict(scenario.parameters)
+    if method is not None:
+        params["solver.method"] = method
+        params.update(scenario.overrides.get(method, {}))
+    return Coupling(None, "core").run(
+        blade_specs(scenario, params),
+        scenario.stop_time,
+        scenario.step,
+        scenario.rpm,
+        scenario.airwake,
+        scenario.pitch,
+        scenario.length,
+    )
+
+
+CASES = [(f"drop_{a}", None) for a in ("2p6", "4p0", "5p2", "7p6", "9p7")]
+CASES += [("compare_methods_5p2", m) for m in ("swap_off", "swap_on", "swap_on_thesis", "swap_on_incorrect")]
+CASES += [("h46_engage", None), ("h46_engage_deck", None)]
+
+
+@pytest.mark.cpu_sensitive
+@pytest.mark.parametrize("name, method", CASES, ids=[f"{n}-{m or 'default'}" for n, m in CASES])
+def test_the_kernel_agrees_with_the_reference(engine, name, method):
+    sc = load_scenario(ROOT / "scenarios" / f"{name}.toml")
+    engine("compiled")
+    assert K.status() == "compiled"
+    fast = _run(sc, method)
+    engine("reference")
+    ref = _run(sc, method)
+    assert fast.ok and ref.ok
+    served = 0
+    for blade in ref.blades:
+        a, b = fast.blades[blade], ref.blades[blade]
+        energy = max(float(np.abs(b["energy.mechanical"]).max()), float(np.ptp(b["energy.mechanical"])))
+        for col in FLOATS:
+            # each output against its range; the energy books against the energy itself: an impact
+            # loss is the difference of two energies of that size, each with its round-off (the
+            # loss's own range can be 1e-5 of it: one gentle contact of h46_engage)
+            scale = energy if col.startswith("energy.") else max(float(np.ptp(b[col])), 1e-300)
+            worst = float(np.max(np.abs(a[col] - b[col]))) / scale
+            # measured: 1e-15 .. 2.4e-11 (swap_off's chatter), the impact losses up to 6.8e-11 of the
+            # energy (drop_9p7); the reference itself across BLAS kernels: 9.2e-8 (the reference CSV)
+            assert worst <= 1e-10, (blade, col, worst)
+        if method == "swap_off":
+            # the reference's own count varies with the BLAS kernels here (see below): the
+            # landings after a flight must agree
+            assert _contacts_after_flight(a) == _contacts_after_flight(b)
+        else:
+            assert np.array_equal(a["droopStop.contacts"], b["droopStop.contacts"]), blade
+        assert np.array_equal(a["flapStop.contact"], b["flapStop.contact"])
+        served += 1
+    assert served
+
+
+def _contacts_after_flight(arr) -> int:
+    """Communication steps at whose end the blade is on the droop stop after a step at whose end
+    it was not.  A swap_off blade grazing its penalty stop also books zero-length release-contact
+    pairs, whose number depends on the last bit: the reference alone gives 20, 25, 26 or 38
+    contacts for the 5.2 deg drop of swap_off/6 under the Sandybridge, SkylakeX, Haswell and
+    Prescott kernels."""
+    on = arr["droopStop.contact"].astype(bool)
+    return int(np.sum(~on[:-1] & on[1:]))
+
+
+def test_the_kernel_takes_nearly_every_step_of_an_engagement(engine):
+    engine("compiled")
+    c = BladeCoSim.create(
+        {"blade.preset": "h46_blade", "init.mode": "rest", "flapStop.enabled": True, "aero.enabled": True}
+    )
+    for k in range(400):
+        c.set_inputs({"rotor.speed": 0.1 * 27.6 * k / 400, "wind.u": 20.0, "blade.pitch": 0.05})
+        assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+    kern = c.run.kernel
+    assert kern is not None and kern.n_steps >= 0.9 * 400, (kern.n_steps, kern.n_reference)
+
+
+def test_forcing_the_reference_runs_without_the_kernel_and_says_so(engine):
+    engine("reference")
+    c = BladeCoSim.create({})
+    assert c.run.kernel is None
+    assert K.status() == "the numpy reference, by DROOPSTOP_KERNEL=reference"
+    assert c.do_step(0.0, 0.001)[0]
+
+
+def test_a_kernel_that_cannot_be_built_falls_back_with_one_warning(engine, monkeypatch, tmp_path, caplog):
+    monkeypatch.setenv("DROOPSTOP_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-compiler"))
+    monkeypatch.setattr(K, "SOURCE", tmp_path / "src" / "step.c")  # no prebuilt library next to it
+    (tmp_path / "src").mkdir()
+    (tmp_path / "src" / "step.c").write_bytes((ROOT / "fmu_src" / "droopstop" / "kernel" / "step.c").read_bytes())
+    engine("compiled")
+    with caplog.at_level(logging.WARNING, logger="droopstop.kernel"):
+        a = BladeCoSim.create({})
+        b = BladeCoSim.create({})
+    assert a.run.kernel is None and b.run.kernel is None
+    warnings = [r.getMessage() for r in caplog.records if r.name == "droopstop.kernel"]
+    assert len(warnings) == 1 and "no-such-compiler" in warnings[0] and "numpy reference" in warnings[0]
+    assert "compiled step is not available" in a.warnings[-1]  # the FMU logs it at initialisation
+    assert a.do_step(0.0, 0.001)[0]
+
+
+def test_an_edited_source_is_compiled_again_not_loaded_stale(engine, monkeypatch, tmp_path):
+    monkeypatch.setenv("DROOPSTOP_CACHE", str(tmp_path / "cache"))
+    src = tmp_path / "src" / "step.c"
+    src.parent.mkdir()
+    text = (ROOT / "fmu_src" / "droopstop" / "kernel" / "step.c").read_text()
+    src.write_text(text)
+    monkeypatch.setattr(K, "SOURCE", src)
+    first = K.library_name()
+    src.write_text(text + "\n/* edited */\n")
+    assert K.library_name() != first
+    engine("compiled")
+    assert K.load() is not None and (tmp_path / "cache" / K.library_name()).is_file()
+
+
+@pytest.mark.fmu
+def test_the_fmu_ships_the_compiled_kernel(fmu_path):
+    with zipfile.ZipFile(fmu_path) as z:
+        names = z.namelist()
+    so = [n for n in names if "/droopstop/kernel/_step-" in n and n.endswith(".so")]
+    assert so and so[0].endswith(K.library_name()), (so, K.library_name())
+    assert any(n.endswith("droopstop/kernel/step.c") for n in names)
