@@ -82,5 +82,5 @@ def reference_kernel(monkeypatch):
     monkeypatch.setenv("DROOPSTOP_KERNEL", "reference")
     kernel.reset()
     yield
-    monkeypatch.delenv("DROOPSTOP_KERNEL")
+    monkeypatch.delenv("DROOPSTOP_KERNEL", raising=False)
     kernel.reset()
