@@ -99,3 +99,29 @@ def test_the_cli_engine_flag(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["run", "drop_2p6", "--engine", "jit"])
     assert exit_.value.code == 2 and "invalid choice: 'jit'" in capsys.readouterr().err
+
+
+def test_operators_shared_between_units_change_no_bit():
+    """droopstop.shared: the blades of a case and the cases on one worker share their operators;
+    a case's numbers must not depend on what ran before it in the process."""
+    import dataclasses
+
+    import droopstop.shared as shared
+
+    sc = load_scenario(ROOT / "scenarios" / "h46_engage_deck.toml")
+    other = dataclasses.replace(sc, airwake=dataclasses.replace(sc.airwake, speed=25.0, azimuth_deg=90.0))
+    try:
+        shared.ENABLED = False
+        alone = _run(sc, Coupling(None, "core"), 6.0)
+        shared.ENABLED = True
+        shared.clear()
+        _run(other, Coupling(None, "core"), 6.0)  # fills the store with another wind's run first
+        after = _run(sc, Coupling(None, "core"), 6.0)
+        hits = sum(s.hits for s in shared._STORES.values())
+    finally:
+        shared.ENABLED = True
+        shared.clear()
+    assert hits > 100
+    for blade in alone.blades:
+        for col in alone.blades[blade].dtype.names:
+            assert np.array_equal(alone.blades[blade][col], after.blades[blade][col]), (blade, col)

@@ -36,6 +36,7 @@ from .kernel import status as kernel_status
 from .methods import METHODS, get_method
 from .presets import get_preset, rotor_defaults, stop_angles
 from .rotor import RotorInputs, RotorRun, StopSchedule
+from .shared import store_for
 from .units import DEG
 from .variables import (  # noqa: F401 - the tables are re-exported (__all__)
     _INPUT_HI,
@@ -240,6 +241,10 @@ class BladeCoSim:
         except ValueError as exc:
             raise ValueError(f"invalid parameters: {exc}") from None
         self.model, self.system, self.solver, self.aero = unit.model, unit.system, unit.solver, unit.aero
+        if hasattr(self.solver, "shared"):
+            # the blades of a rotor and the cases of a sweep build the same operators: once per process
+            store = store_for(tuple(sorted((k, v) for k, v in p.items() if k != "rotor.azimuth0")))
+            self.system.shared = self.solver.shared = store
         schedule = StopSchedule(
             p["stops.retract"],
             p["droopStop.retractSpeed"],

@@ -70,6 +70,8 @@ class ImpactSystem:
     """
 
     _config_cache_size = 8
+    #: operators shared with identical systems in this process (:mod:`droopstop.shared`), or None
+    shared = None
 
     def __init__(
         self,
@@ -129,7 +131,12 @@ class ImpactSystem:
     def phases_of(self, config: Config) -> dict:
         table = self._phase_sets.get(config)
         if table is None:
-            table = {st: self._phase(st, config) for st in self.statuses}
+            shared = self.shared
+            table = None if shared is None else shared.get("phases", config)
+            if table is None:
+                table = {st: self._phase(st, config) for st in self.statuses}
+                if shared is not None:
+                    shared.put("phases", config, table)
             self._phase_sets[config] = table
             if len(self._phase_sets) > self._config_cache_size:
                 self._phase_sets.popitem(last=False)
@@ -286,6 +293,10 @@ class ImpactSystem:
         ph = self.phases[status]
         cache = self._ops_cache
         ops = cache.get(ph.key)
+        if ops is None and self.shared is not None:
+            ops = self.shared.get("outputs", ph.key)
+            if ops is not None:
+                cache[ph.key] = ops
         if ops is None:
             m = self.model
             T, o, n = ph.T, ph.o, ph.n
@@ -317,6 +328,8 @@ class ImpactSystem:
                 "reaction_load": None if ph.reaction is None else ph.reaction[2],
             }
             cache[ph.key] = ops
+            if self.shared is not None:
+                self.shared.put("outputs", ph.key, ops)
             if len(cache) > 3 * self._config_cache_size:
                 cache.popitem(last=False)
         return ops

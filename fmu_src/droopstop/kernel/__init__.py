@@ -215,6 +215,12 @@ class KernelStep:
         plan = self._plans.get(key)
         if plan is not None:
             return plan
+        shared = getattr(solver, "shared", None)
+        if shared is not None:
+            plan = shared.get("plans", key)
+            if plan is not None:
+                self._plans[key] = plan
+                return plan
         op = solver._block_ops(contact, h, m)
         W, w, n_ev, n_u = op[:4]
         n, N = ph.n, self.model.n_dof
@@ -272,6 +278,8 @@ class KernelStep:
         if len(self._plans) > 64:
             self._plans.pop(next(iter(self._plans)))
         self._plans[key] = plan
+        if shared is not None:
+            shared.put("plans", key, plan)
         return plan
 
     # ------------------------------------------------------------------ the step

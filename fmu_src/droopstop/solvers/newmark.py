@@ -93,6 +93,8 @@ class NewmarkSolver(ImpactSolver):
 
     name = "newmark"
     _cache_size = 16
+    #: operators shared with identical solvers in this process (:mod:`droopstop.shared`), or None
+    shared = None
 
     #: Costs of the work units (measured on this project's 2-core machine while it ran other jobs,
     #: benchmarks/bench_limits.py; idle it is 2-8x faster): an internal step costs about
@@ -186,6 +188,10 @@ class NewmarkSolver(ImpactSolver):
         op = self._ops.hit((ph.key, h))
         if op is not None:
             return op
+        if self.shared is not None:
+            op = self.shared.get("ops", (ph.key, h))
+            if op is not None:
+                return self._ops.put((ph.key, h), op) if cache else op
         n = ph.n
         M, C, K = ph.M, ph.C, ph.K
         Keff = M + 0.5 * h * C + 0.25 * h * h * K
@@ -218,6 +224,8 @@ class NewmarkSolver(ImpactSolver):
         A[:n, 2 * n :] = 0.25 * h * h * (eye + G_a)
         B = np.vstack([0.25 * h * h * Kinv, 0.5 * h * Kinv, Kinv])
         op = (A, B, B @ ph.f)
+        if self.shared is not None:
+            self.shared.put("ops", (ph.key, h), op)
         return self._ops.put((ph.key, h), op) if cache else op
 
     def _trial(self, status, z0, t0, h, cache=True):
@@ -268,11 +276,17 @@ class NewmarkSolver(ImpactSolver):
         of m constant-load steps of size h."""
         key = (self.system.phases[status].key, h)
         pw = self._pows.hit(key)
+        if pw is None and self.shared is not None:
+            pw = self.shared.get("pows", key)
+            if pw is not None:
+                self._pows.put(key, pw)
         if pw is None:
             A, _, c = self._operator(status, h)
             size = A.shape[0]
             pw = self._pows.put(key, [np.empty((BLOCK, size, size)), np.empty((BLOCK, size)), 1, A, c, None, 0])
             pw[0][0], pw[1][0] = A, c
+            if self.shared is not None:
+                self.shared.put("pows", key, pw)
         P, S, built, A, c = pw[:5]
         for k in range(built, m):
             P[k] = A @ P[k - 1]
@@ -311,6 +325,10 @@ class NewmarkSolver(ImpactSolver):
         op = self._fast.hit((ph.key, h, m))
         if op is not None:
             return op
+        if self.shared is not None:
+            op = self.shared.get("fast", (ph.key, h, m))
+            if op is not None:
+                return self._fast.put((ph.key, h, m), op)
         n = ph.n
         P, S = self._powers(status, h, m)
         size = 3 * n
@@ -328,6 +346,8 @@ class NewmarkSolver(ImpactSolver):
         W = np.ascontiguousarray(_block_rows(ph, Pk, Lt))
         # the damping root is kept for the held-load rows, built when a held load first needs them
         op = [W, np.concatenate(offs), len(ph.events), n_u, Lt, None]
+        if self.shared is not None:
+            self.shared.put("fast", (ph.key, h, m), op)
         return self._fast.put((ph.key, h, m), op)
 
     def _held_rows(self, op, status, h, m):
