@@ -136,7 +136,7 @@ class _CoreInstance:
         self._names = coupling.input_names
 
     def step(self, t: float, h: float, u: np.ndarray) -> None:
-        self.core.set_inputs(dict(zip(self._names, u.tolist())))
+        self.core.inputs = dict(zip(self._names, u.tolist()))  # every input, as setReal sets them all
         ok, msg = self.core.do_step(t, h)
         if not ok:
             self.c.log.append((self.name, 3, "logStatusDiscard", msg))

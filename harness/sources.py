@@ -312,10 +312,22 @@ class Airwake:
     def vertical(self, t: float, r: np.ndarray, psi: float, hub=(0.0, 0.0), radius: float = 1.0) -> np.ndarray:
         """V_z [m/s] at the stations r (N,) [m] of a blade at azimuth ``psi`` [rad] of a rotor at ``hub``."""
         r = np.asarray(r, float)
-        out = np.zeros_like(r)
         if not self.terms or self.speed == 0:
-            return out
-        hub, d = np.asarray(hub, float), self.direction
+            return np.zeros_like(r)
+        # the terms summed in their order, 0 + term_1 + term_2 + ...; the uniform and gust terms as
+        # scalars (the same IEEE sums as over arrays of them: this runs for every blade and step)
+        out, where, d = 0.0, None, None
         for term in self.terms:
-            out += term.ratio_at(t, r, psi, hub, d, radius)
-        return self.speed * out
+            k = term.kind
+            if k == "uniform":
+                out = out + term.ratio
+            elif k == "gust":
+                if term.t0 <= t <= term.t0 + term.duration:
+                    out = out + term.ratio * 0.5 * (1 - math.cos(2 * math.pi * (t - term.t0) / term.duration))
+            else:
+                if where is None:
+                    where, d = np.asarray(hub, float), self.direction
+                out = out + term.ratio_at(t, r, psi, where, d, radius)
+        if isinstance(out, np.ndarray):
+            return self.speed * out
+        return np.full_like(r, self.speed * out)

@@ -181,18 +181,20 @@ class KernelStep:
         self.lib, self.run = lib, run
         unit = run.unit
         self.solver, self.system, self.model, self.aero = unit.solver, unit.system, unit.model, unit.aero
-        self._in = np.zeros(7)
         self._vz = np.zeros(max(1, self.aero.n_stations if self.aero is not None else 1))
         N = self.model.n_dof
         self._f = np.zeros(N)
         self._out = np.zeros(NOUT + len(self.system.gauges))
         self._books = np.zeros(2)
-        self._addr = [a.ctypes.data for a in (self._in, self._vz, self._f, self._out, self._books)]
+        self._in = (ctypes.c_double * 7)()  # item assignment is cheaper than numpy's
+        self._addr = [ctypes.addressof(self._in)] + [a.ctypes.data for a in (self._vz, self._f, self._out, self._books)]
         self._call = lib.ds_step
         self._plans = {}
         self.n_steps = 0  # communication steps taken by the kernel
         self.n_reference = 0  # steps the kernel declined (an event may be inside)
         self._z_out = None
+        self._z_addr = 0
+        self._slab, self._slab_addr, self._slab_used = None, 0, 0
 
     @classmethod
     def for_run(cls, run):
@@ -317,20 +319,27 @@ class KernelStep:
         cps, sps = math.cos(run.psi), math.sin(run.psi)
         pitch, wind = inp.pitch, inp.wind
         theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
-        self._in[:] = (omega, rest, cps, sps, float(wind[0]), float(wind[1]), theta0)
+        iv = self._in
+        iv[0], iv[1], iv[2], iv[3], iv[4], iv[5], iv[6] = omega, rest, cps, sps, float(wind[0]), float(wind[1]), theta0
         if self.aero is not None:
             vz = np.asarray(inp.vz, float)
             if vz.shape not in ((), (self.aero.n_stations,)):
                 return False  # the reference path reports it
             self._vz[: self.aero.n_stations] = vz
         z0 = solver.z
-        if z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
+        if z0 is self._z_out:
+            z0_addr = self._z_addr  # the state the last kernel step wrote
+        elif z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
             return False
-        z1 = np.empty(size)
+        else:
+            z0_addr = z0.ctypes.data
+        z1, z1_addr = self._new_state(size)
         a_in, a_vz, a_f, a_out, a_books = self._addr
-        if not self._call(p_addr, z0.ctypes.data, a_in, a_vz, z1.ctypes.data, a_f, a_out, a_books, work):
+        if not self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, a_f, a_out, a_books, work):
             self.n_reference += 1
             return False
+        self._slab_used += size
+        self._z_addr = z1_addr
         solver._h_last = h
         solver.z = z1
         solver.t = t_end
@@ -344,6 +353,17 @@ class KernelStep:
         self.n_steps += 1
         self._z_out = solver.z
         return True
+
+    def _new_state(self, size: int):
+        """A fresh array (size,) for the next state and its address: views of a slab never handed
+        out twice (a state array is never reused: whoever holds one keeps its values), so that no
+        address has to be asked of numpy, which costs more than the step's arithmetic."""
+        if self._slab is None or self._slab_used + size > len(self._slab):
+            self._slab = np.empty(max(4096 * size, 1))
+            self._slab_addr = self._slab.ctypes.data
+            self._slab_used = 0
+        k = self._slab_used
+        return self._slab[k : k + size], self._slab_addr + 8 * k
 
     @property
     def current(self) -> bool:
