@@ -205,6 +205,9 @@ def build(
         extra = {
             f"extra/{MODEL}_ref.csv": REFERENCE.read_bytes(),
             "extra/README.md": README.read_bytes(),
+            # what the host's Python needs (threadpoolctl is optional: without it BLAS keeps the
+            # host's threads, slower on a loaded machine; droopstop.threads)
+            "resources/requirements.txt": b"numpy>=1.24\nscipy>=1.10\nthreadpoolctl>=3.1\n",
         }
         _rezip(Path(fmu), extra, reproducible, guard=guard, win64=win64)
         shutil.move(str(fmu), output)

@@ -38,6 +38,7 @@ sys.path.insert(0, str(ROOT))
 
 from _results import append_results  # noqa: E402
 
+import droopstop.shared as shared  # noqa: E402
 from droopstop.build import build_unit  # noqa: E402
 from droopstop.cosim import BladeCoSim  # noqa: E402
 from droopstop.presets import get_preset, rotor_defaults  # noqa: E402
@@ -193,6 +194,7 @@ def main(argv=None) -> int:
                 "library": lambda m=method: library(m),
                 "library_ref": lambda m=method: library(m),
                 "core": lambda m=method: core(m),
+                "core_warm": lambda m=method: core(m),
                 "fmu": lambda m=method: fmpy_run("fmu", m),
                 "fmu_ref": lambda m=method: fmpy_run("fmu", m),
                 "floor": lambda m=method: fmpy_run("floor", m),
@@ -201,6 +203,10 @@ def main(argv=None) -> int:
             for _ in range(args.repeats):
                 for key, fn in runs.items():
                     with_kernel(not key.endswith("_ref"))
+                    if key == "core_warm":
+                        core(method)  # the operators of this engagement in droopstop.shared, as on a sweep's worker
+                    else:
+                        shared.clear()  # a cold start: every operator built in the run
                     tic = time.perf_counter()
                     fn()
                     times[key].append(time.perf_counter() - tic)
@@ -217,11 +223,13 @@ def main(argv=None) -> int:
         f"15 s H-46 engagement of one blade: 0 -> 30 %NR ({0.30 * NR:.2f} rad/s), 40 kt headwind, 3 deg collective, "
         f"{15} aerodynamic stations, 5 ms communication step (3000 steps).  x RT = 15 s / wall time (median).  "
         "compiled: droopstop.kernel; reference: DROOPSTOP_KERNEL=reference.  Targets: library >= 300x, FMU >= 60x, "
-        "(FMU - floor) / library <= 1.3.",
+        "(FMU - floor) / library <= 1.3.  Every run starts cold (droopstop.shared cleared: its operators are built "
+        "in the run) but 'core, warm', which finds the operators of an identical earlier unit, as the blades of a "
+        "rotor and the cases of a sweep on one worker do.",
         "",
-        "| method | library compiled | x RT | library reference | core compiled | FMU compiled | x RT "
+        "| method | library compiled | x RT | library reference | core compiled | core, warm | FMU compiled | x RT "
         "| FMU reference | floor FMU | (FMU - floor) / library | contacts | min tip [m] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def ms(key, med, best):
@@ -230,7 +238,8 @@ def main(argv=None) -> int:
     for method, med, best, contacts, tip in rows:
         lines.append(
             f"| {method} | {ms('library', med, best)} | {T_END / med['library']:.0f} | {ms('library_ref', med, best)} "
-            f"| {ms('core', med, best)} | {ms('fmu', med, best)} | {T_END / med['fmu']:.0f} | "
+            f"| {ms('core', med, best)} | {ms('core_warm', med, best)} | {ms('fmu', med, best)} | "
+            f"{T_END / med['fmu']:.0f} | "
             f"{ms('fmu_ref', med, best)} | {ms('floor', med, best)} | "
             f"{(med['fmu'] - med['floor']) / med['library']:.2f} | {contacts} | {tip:.3f} |"
         )

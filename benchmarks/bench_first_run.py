@@ -35,7 +35,7 @@ FMU_RUN = (
 )
 LIBRARY_RUN = (
     "import time; t = time.perf_counter(); from droopstop.cosim import BladeCoSim; "
-    "c = BladeCoSim.create({{}}); c.do_step(0.0, 0.001); "
+    "c = BladeCoSim.create({}); c.do_step(0.0, 0.001); "
     "import droopstop.kernel as k; assert k.status() == 'compiled', k.status(); print(time.perf_counter() - t)"
 )
 

@@ -36,6 +36,8 @@ def engine(monkeypatch):
 
 def _run(scenario, method=None, kind="compiled"):
     params = dict(scenario.parameters)
+    if isinstance(method, int):  # a number of modes: the default method with more modes
+        params["solver.nModes"], method = method, None
     if method is not None:
         params["solver.method"] = method
         params.update(scenario.overrides.get(method, {}))
@@ -53,6 +55,8 @@ def _run(scenario, method=None, kind="compiled"):
 CASES = [(f"drop_{a}", None) for a in ("2p6", "4p0", "5p2", "7p6", "9p7")]
 CASES += [("compare_methods_5p2", m) for m in ("swap_off", "swap_on", "swap_on_thesis", "swap_on_incorrect")]
 CASES += [("h46_engage", None), ("h46_engage_deck", None)]
+# more modes: communication steps of more internal steps than one stacked block (58 and 83 at 5 ms)
+CASES += [("h46_engage_deck", 6), ("h46_engage", 8)]
 
 
 @pytest.mark.cpu_sensitive

@@ -27,6 +27,7 @@ from .blade import Blade
 from .build import DEFAULT_MODES, GAUGES_X_OVER_L, build_unit, initial_state, make_solver
 from .dynamics import FREE, ImpactSystem
 from .model import BladeModel
+from .threads import single
 
 __all__ = [
     "DropResult",
@@ -271,7 +272,8 @@ def simulate_drop(
         times = np.append(times, t_end)
     tic = time.perf_counter()
     first = solver.snapshot()
-    snaps, ok, msg = solver.advance_through(times[1:])
+    with single():  # small matrices: one BLAS thread, the same numbers on any core count (droopstop.threads)
+        snaps, ok, msg = solver.advance_through(times[1:])
     snaps.insert(0, first)
     status, message = ("finished", "") if ok else ("failed", msg)
     rows = batch_rows(system, snaps, solver.loads if solver.loads.active else None)

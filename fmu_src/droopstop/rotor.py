@@ -53,6 +53,7 @@ import numpy as np
 
 from .build import Unit
 from .dynamics import Config
+from .threads import single
 
 __all__ = ["StopSchedule", "RotorInputs", "RotorRun", "RotorHistory", "MODAL_ERROR"]
 
@@ -177,8 +178,9 @@ class RotorRun:
         cp = solver.checkpoint()
         hook = solver.state_load
         try:
-            self.configure(inp)
-            ok, msg = solver.advance_to(t_end)
+            with single():  # new operators, event location: small matrices (droopstop.threads)
+                self.configure(inp)
+                ok, msg = solver.advance_to(t_end)
         except (ValueError, FloatingPointError, ArithmeticError, np.linalg.LinAlgError) as exc:
             ok, msg = False, f"{type(exc).__name__}: {exc}"
         if not ok:

@@ -39,11 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ..threads import single
+
 __all__ = ["load", "status", "KernelStep", "SOURCE", "library_name", "compile_to", "reset"]
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 1
+VERSION = 3
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -55,7 +57,7 @@ _I = ctypes.POINTER(ctypes.c_int)
 class _Plan(ctypes.Structure):
     _fields_ = (
         [(k, ctypes.c_int) for k in ("n", "N", "ns", "m", "n_ev", "n_u", "r", "nl", "ng")]
-        + [(k, ctypes.c_int) for k in ("has_load", "has_aero", "has_minv", "stop_kind")]
+        + [(k, ctypes.c_int) for k in ("has_load", "eval_load", "has_aero", "has_minv", "stop_kind")]
         + [("h", ctypes.c_double)]
         + [(k, _D) for k in ("fc", "C", "K", "Minv", "T", "o", "KGT", "KGo", "ST", "S1T", "S1o", "STdr")]
         + [(k, _D) for k in ("radii", "twist_shape")]
@@ -65,7 +67,7 @@ class _Plan(ctypes.Structure):
         ]
         + [(k, _D) for k in ("W", "w", "H")]
         + [(k, _I) for k in ("falling", "inside", "loaded")]
-        + [("lrow", _D), ("L", _D), ("off", _D)]
+        + [("lrow", _D), ("R", _D), ("n_r", ctypes.c_int), ("L", _D), ("off", _D)]
         + [(k, ctypes.c_double) for k in ("oKo", "stop_angle", "K_beta")]
         + [("reaction_load", _D)]
     )
@@ -198,9 +200,10 @@ class KernelStep:
 
     @classmethod
     def for_run(cls, run):
-        global _Config, _RUNNING, _FAST_STEPS
+        global _Config, _RUNNING, _FAST_STEPS, _BLOCK
         from ..dynamics import Config as _Config
         from ..solvers.base import RUNNING as _RUNNING
+        from ..solvers.newmark import BLOCK as _BLOCK
         from ..solvers.newmark import FAST_STEPS as _FAST_STEPS
         from ..solvers.newmark import NewmarkSolver
 
@@ -210,10 +213,10 @@ class KernelStep:
         return cls(lib, run)
 
     # ------------------------------------------------------------------ plans
-    def _plan(self, contact: int, h: float, m: int, has_load: bool):
+    def _plan(self, contact: int, h: float, m: int, has_load: bool, first: bool = True):
         solver, system = self.solver, self.system
         ph = system.phases[contact]
-        key = (ph.key, h, m, has_load)
+        key = (ph.key, h, m, has_load, first)
         plan = self._plans.get(key)
         if plan is not None:
             return plan
@@ -227,22 +230,35 @@ class KernelStep:
         W, w, n_ev, n_u = op[:4]
         n, N = ph.n, self.model.n_dof
         keep = {}
+        # the damping rows u = U z0 + Uh g + u0 of the block, reduced: [U Uh u0] = O R (QR), so
+        # u . u = |R p|^2 with p = [z0, g, 1] (at most 4n + 1 rows instead of m rank(C); as well
+        # conditioned as u, unlike the normal form p^T (U^T U) p, which lost 1e-9 of swap_off's books)
+        re = 2 * (m + 1) * n_ev
+        Ua = [W[re : re + n_u], np.zeros((n_u, n)), w[re : re + n_u, None]]
+        if has_load:
+            Ua[1] = solver._held_rows(op, contact, h, m)[re : re + n_u]
+        Ua = np.hstack(Ua)
+        R = np.linalg.qr(Ua, mode="r") if len(Ua) > Ua.shape[1] else Ua
+        W = np.vstack([W[:re], W[re + n_u :]])
+        w = np.concatenate([w[:re], w[re + n_u :]])
 
         def arr(name, a, dtype=float):
             keep[name] = _c(a, dtype)
             return keep[name]
 
         p = _Plan()
-        p.n, p.N, p.m, p.n_ev, p.n_u, p.r, p.h = n, N, m, n_ev, n_u, W.shape[0], h
+        p.n, p.N, p.m, p.n_ev, p.n_u, p.r, p.h = n, N, m, n_ev, 0, W.shape[0], h
+        p.R, p.n_r = _ptr(arr("R", R)), len(R)
         p.fc, p.C, p.K = _ptr(arr("fc", ph.f)), _ptr(arr("C", ph.C)), _ptr(arr("K", ph.K))
         p.has_minv = int(not (ph.diagonal or ph.unit_mass))
         if p.has_minv:
             p.Minv = _ptr(arr("Minv", np.linalg.inv(ph.M)))
         p.T, p.o = _ptr(arr("T", ph.T)), _ptr(arr("o", ph.o))
         p.W, p.w = _ptr(arr("W", W)), _ptr(arr("w", w))
-        p.has_load = int(has_load)
+        p.has_load, p.eval_load = int(has_load), int(first)
         if has_load:
-            p.H = _ptr(arr("H", solver._held_rows(op, contact, h, m)))
+            Hr = solver._held_rows(op, contact, h, m)
+            p.H = _ptr(arr("H", np.vstack([Hr[:re], Hr[re + n_u :]])))
             KG = self.model.K_G
             p.KGT, p.KGo = _ptr(arr("KGT", KG @ ph.T)), _ptr(arr("KGo", KG @ ph.o))
         aero = self.aero
@@ -275,7 +291,7 @@ class KernelStep:
         p.K_beta = self.model.K_beta
         if ops["reaction_load"] is not None:
             p.reaction_load = _ptr(arr("reaction_load", ops["reaction_load"]))
-        work = np.zeros(W.shape[0] + 5 * n + N + 6 * max(p.ns, 1))
+        work = np.zeros(W.shape[0] + 5 * n + N + max(6 * p.ns, 4 * n + 1))
         plan = (ctypes.addressof(p), (p, keep, work), work.ctypes.data, 3 * n)
         if len(self._plans) > 64:
             self._plans.pop(next(iter(self._plans)))
@@ -312,10 +328,22 @@ class KernelStep:
             h = prev
         contact = solver.contact
         key = system.phases[contact].key
-        if not (1 < n0 <= _FAST_STEPS and (h == prev or (key, h, n0) in solver._fast)):
+        if n0 <= 1 or (solver.work_limit is not None and n0 > solver.work_limit):
             return False
-        plan = self._plans.get((key, h, n0, has_load)) or self._plan(contact, h, n0, has_load)
-        p_addr, _keep, work, size = plan
+        if n0 <= _FAST_STEPS and not (h == prev or (key, h, n0) in solver._fast):
+            return False  # a one-off step (the reference builds no operators for it either)
+        if n0 > _FAST_STEPS and h != prev:
+            return False
+        # blocks of at most BLOCK internal steps (the stacked operators' powers), as equal as can be
+        parts = -(-n0 // _BLOCK)
+        m = -(-n0 // parts)
+        blocks = [m] * (n0 // m) + ([n0 % m] if n0 % m else [])
+        plans = self._plans
+        first = plans.get((key, h, blocks[0], has_load, True))
+        if first is None:
+            with single():  # the plan's operators: small matrices (droopstop.threads)
+                first = self._plan(contact, h, blocks[0], has_load)
+        p_addr, _keep, work, size = first
         cps, sps = math.cos(run.psi), math.sin(run.psi)
         pitch, wind = inp.pitch, inp.wind
         theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
@@ -338,15 +366,30 @@ class KernelStep:
         if not self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, a_f, a_out, a_books, work):
             self.n_reference += 1
             return False
+        diss, work_ext = self._books[0], self._books[1]
+        for mb in blocks[1:]:
+            # the same held load (in self._f) over the next block, from the state the last one reached
+            plan = plans.get((key, h, mb, has_load, False))
+            if plan is None:
+                with single():
+                    plan = self._plan(contact, h, mb, has_load, False)
+            self._slab_used += size
+            z2, z2_addr = self._new_state(size)
+            if not self._call(plan[0], z1_addr, a_in, a_vz, z2_addr, a_f, a_out, a_books, plan[2]):
+                self.n_reference += 1
+                return False
+            z1, z1_addr = z2, z2_addr
+            diss += self._books[0]
+            work_ext += self._books[1]
         self._slab_used += size
         self._z_addr = z1_addr
         solver._h_last = h
         solver.z = z1
         solver.t = t_end
-        solver.dissipated += float(self._books[0])
+        solver.dissipated += float(diss)
         solver.n_steps += n0
         if has_load:
-            solver.external_work += float(self._books[1])
+            solver.external_work += float(work_ext)
             solver.f_held = self._f.copy()
             solver._held_gen = {}
         run.psi += omega * (t_end - t0)

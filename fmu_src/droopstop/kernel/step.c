@@ -22,12 +22,14 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 1
+#define DS_KERNEL_VERSION 3
 
 typedef struct {
     /* sizes */
     int n, N, ns, m, n_ev, n_u, r, nl, ng;
-    int has_load;  /* a held load is evaluated (aerodynamics and/or the rest of K_G) */
+    int has_load;  /* a held load acts (aerodynamics and/or the rest of K_G) */
+    int eval_load; /* 1: evaluate it from the state (and the acceleration); 0: it is given in f
+                      (a later block of the same communication step: the load is held) */
     int has_aero;
     int has_minv;  /* M is not the identity: a0 = Minv rhs */
     int stop_kind; /* 0 no stop (free), 1 penalty spring, 2 reaction from the equations */
@@ -55,6 +57,10 @@ typedef struct {
     const double *H;    /* r x n (held rows) or NULL */
     const int *falling, *inside, *loaded; /* n_ev */
     const double *lrow; /* n_ev x N: the load rows of loaded gaps */
+    const double *R;    /* n_r x (4n + 1): the damping rows u = U z0 + Uh g + u0 of the block reduced
+                           by a QR factorisation, [U Uh u0] = O R, so u . u = |R p|^2 with p = [z0, g, 1]
+                           (as well conditioned as u itself: O is orthogonal), or NULL */
+    int n_r;
     /* outputs */
     const double *L;    /* (nl + 2n) x 2n */
     const double *off;  /* nl */
@@ -195,8 +201,9 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
 
 /* One event-free communication step (see the file's comment).
  *   z0 (3n) the state, in (7): Omega, Omega^2 - Omega_q^2, cos psi, sin psi, V_x, V_y, theta_0 at psi;
- *   vz (ns) the airwake; work: at least r + 5n + N + 6 ns doubles.
- *   Writes z1 (3n), f (N, the held load when has_load), out (7 + ng): hinge angle, tip deflection,
+ *   vz (ns) the airwake; work: at least r + 5n + N + max(6 ns, 4n + 1) doubles.
+ *   Writes z1 (3n), f (N, the held load when has_load and eval_load; read when not eval_load),
+ *   out (7 + ng): hinge angle, tip deflection,
  *   tip velocity, hinge rate, stop moment, mechanical energy, root moment, strains; books (2): the
  *   dissipation and the external work of the step. */
 int ds_step(const ds_plan *p, const double *z0, const double *in, const double *vz, double *z1, double *f,
@@ -206,7 +213,7 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     double *y = work, *zs = work + r, *g = zs + 3 * n, *fl = g + n, *rhs = fl + N, *wns = rhs + n;
     memcpy(zs, z0, sizeof(double) * 3 * n);
     const double *x0 = z0, *v0 = z0 + n;
-    if (p->has_load) {
+    if (p->has_load && p->eval_load) {
         held_load(p, x0, v0, in, vz, fl, g, wns);
         for (int k = 0; k < N; k++)
             if (!isfinite(fl[k])) return 0;
@@ -214,6 +221,13 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
         for (int i = 0; i < n; i++)
             rhs[i] = p->fc[i] - dot(p->C + (long)i * n, v0, n) - dot(p->K + (long)i * n, x0, n) + g[i];
         for (int i = 0; i < n; i++) zs[2 * n + i] = p->has_minv ? dot(p->Minv + (long)i * n, rhs, n) : rhs[i];
+    } else if (p->has_load) {
+        memcpy(fl, f, sizeof(double) * N);
+        for (int j = 0; j < n; j++) {
+            double s = 0.0;
+            for (int k = 0; k < N; k++) s += p->T[(long)k * n + j] * fl[k];
+            g[j] = s;
+        }
     }
     for (int i = 0; i < r; i++) {
         double s = dot(p->W + (long)i * 3 * n, zs, 3 * n) + p->w[i];
@@ -229,7 +243,20 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
         if (may_hit(G, D, lo, m, p->h, p->falling[e], p->inside[e])) return 0;
     }
     double diss = 0.0;
-    for (int i = 0; i < p->n_u; i++) diss += y[re + i] * y[re + i];
+    if (p->R) {
+        /* p = [z0 (with the new acceleration), g, 1]: n_r <= 4n + 1 rows instead of m x rank(C) */
+        const int nq = 4 * n + 1;
+        double *pv = wns; /* the aerodynamic scratch is free now (the caller sizes it for 4n + 1 too) */
+        for (int i = 0; i < 3 * n; i++) pv[i] = zs[i];
+        for (int i = 0; i < n; i++) pv[3 * n + i] = p->has_load ? g[i] : 0.0;
+        pv[4 * n] = 1.0;
+        for (int i = 0; i < p->n_r; i++) {
+            double u = dot(p->R + (long)i * nq, pv, nq);
+            diss += u * u;
+        }
+    } else {
+        for (int i = 0; i < p->n_u; i++) diss += y[re + i] * y[re + i];
+    }
     const double *zn = y + re + p->n_u;
     for (int i = 0; i < 3 * n; i++)
         if (!isfinite(zn[i])) return 0;
