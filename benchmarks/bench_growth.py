@@ -5,7 +5,8 @@
 
 The case is bench_engage's 15 s H-46 engagement of one blade through :class:`BladeCoSim` (the
 FMU's core, what ``--engine core`` runs), swap_on; medians of the repeats, the two paths
-interleaved.  An envelope case is 3 blades of this (and the harness's airwake and rows).
+interleaved, each run cold (droopstop.shared cleared).  An envelope case is 3 blades of this (and the
+harness's airwake and rows), warm after the first blade.
 """
 
 from __future__ import annotations
@@ -25,10 +26,12 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _results import append_results  # noqa: E402
 from bench_engage import DT, PITCH, T_END, WIND, params, speed, with_kernel  # noqa: E402
 
+import droopstop.shared as shared  # noqa: E402
 from droopstop.cosim import BladeCoSim  # noqa: E402
 
 
 def case(stations: int, modes: int) -> float:
+    shared.clear()  # cold: every operator built in the run
     tic = time.perf_counter()
     c = BladeCoSim.create({**params("swap_on"), "aero.nStations": stations, "solver.nModes": modes})
     for k in range(int(round(T_END / DT))):
