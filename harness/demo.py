@@ -119,7 +119,7 @@ def envelope(out: Path, fmu: Path) -> bool:
     print(f"  polar chart {result['envelope_png']}, grid {result['envelope_csv']}")
     print(
         "  the full grid (13 speeds x 24 azimuths x engage and disengage): droopstop envelope h46_envelope "
-        "[--scheduler tcp://host:8786]"
+        "--engine core (about 5 min on 2 cores) [--scheduler tcp://host:8786]"
     )
     return result["failed"] == 0
 
