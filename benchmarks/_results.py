@@ -17,3 +17,12 @@ def append_results(text: str) -> Path:
     parts = [head.rstrip(), *kept, text.strip()]
     RESULTS.write_text("\n\n".join(parts) + "\n")
     return RESULTS
+
+
+def report(lines: list, write: bool) -> int:
+    """Print a benchmark's section (``lines`` joined) and, with ``write``, put it into RESULTS.md."""
+    text = "\n".join(lines)
+    print(text)
+    if write:
+        print("wrote", append_results(text))
+    return 0

@@ -36,7 +36,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _results import append_results  # noqa: E402
+from _results import report  # noqa: E402
 
 import droopstop.shared as shared  # noqa: E402
 from droopstop.build import build_unit  # noqa: E402
@@ -250,11 +250,7 @@ def main(argv=None) -> int:
         + ", ".join(f"{k} {v * 1e6:.0f} us" for k, v in comp.items() if k != "rollback")
         + ".",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if args.write:
-        print("wrote", append_results(text))
-    return 0
+    return report(lines, args.write)
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _results import append_results  # noqa: E402
+from _results import report  # noqa: E402
 
 FMU_RUN = (
     "import time; t = time.perf_counter(); from fmpy import simulate_fmu; "
@@ -85,11 +85,7 @@ def main(argv=None) -> int:
         f"(limit +0.3 s); compiling it at the library's first use costs "
         f"{med['library, first use (compiles)'] - med['library, cached']:.3f} s once per machine.",
     ]
-    text = "\n".join(lines)
-    print(text)
-    if args.write:
-        print("wrote", append_results(text))
-    return 0
+    return report(lines, args.write)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).parent))
 
-from _results import append_results  # noqa: E402
+from _results import report  # noqa: E402
 from bench_engage import DT, PITCH, T_END, WIND, params, speed, with_kernel  # noqa: E402
 
 import droopstop.shared as shared  # noqa: E402
@@ -69,11 +69,7 @@ def main(argv=None) -> int:
     for (s, m), t in times.items():
         a, b = statistics.median(t[True]), statistics.median(t[False])
         lines.append(f"| {s} | {m} | {a * 1e3:.0f} ms | {b * 1e3:.0f} ms | {b / a:.2f} |")
-    text = "\n".join(lines)
-    print(text)
-    if args.write:
-        print("wrote", append_results(text))
-    return 0
+    return report(lines, args.write)
 
 
 if __name__ == "__main__":
