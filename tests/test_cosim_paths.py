@@ -116,3 +116,27 @@ def test_outputs_are_computed_when_read_and_equal_the_eager_ones():
         assert lazy._outputs is None  # nothing computed for a step whose outputs nobody read
     assert lazy.outputs == eager.outputs
     assert lazy.droop_contacts == eager.outputs["droopStop.contacts"] >= 1
+
+
+def test_the_outputs_have_one_definition_keyed_by_name(reference_kernel):
+    """Issue 15: the FMU's output record is built in one place (cosim.fmi_outputs) from the
+    library's record and OutputSpec.record, for the reference path and the compiled step alike."""
+    import inspect
+
+    import droopstop.cosim as cosim
+    from droopstop.cosim import OUTPUTS, fmi_outputs
+
+    state = {"droopStop.contact", "droopStop.moment", "droopStop.contacts", "droopStop.lastContactTime",
+             "flapStop.contact", "flapStop.moment", "rotor.azimuth", "droopStop.retracted", "flapStop.retracted"}
+    assert {o.name for o in OUTPUTS if not o.record} == state
+    core = BladeCoSim.create({})
+    for t, h in master_grid(30):
+        core.do_step(t, h)
+    assert list(core.outputs) == [o.name for o in OUTPUTS]
+    record = core.solver.outputs()
+    assert core.outputs == fmi_outputs(
+        record, core.solver.contact, core.droop_contacts, core._count[2], core.psi, core.system.config, False
+    )
+    # the unit writes no output by its FMI name outside the table
+    src = inspect.getsource(cosim)
+    assert src.count('"tip.deflection"') == 0 and src.count('"energy.mechanical"') == 0

@@ -60,7 +60,7 @@ from .variables import (  # noqa: F401 - the tables are re-exported (__all__)
 )
 
 # the unit, and the variable tables of droopstop.variables re-exported
-__all__ = ["BladeCoSim", "validate_parameters", "work_limit_for", "WORK_BUDGET_S", *_variables.__all__]
+__all__ = ["BladeCoSim", "validate_parameters", "work_limit_for", "WORK_BUDGET_S", "fmi_outputs", *_variables.__all__]
 
 
 #: Budget of the planned work of one communication step [s] (:func:`work_limit_for`); events may
@@ -144,6 +144,36 @@ def validate_parameters(values: dict) -> tuple[dict, list]:
     if problems:
         raise ValueError("; ".join(problems))
     return clean, warnings
+
+
+#: the outputs taken as they are from the library's record (OutputSpec.record): (FMI name, key, index)
+_FROM_RECORD = tuple(
+    (o.name, o.record.split("[")[0], int(o.record[o.record.index("[") + 1 : -1]) if "[" in o.record else None)
+    for o in OUTPUTS
+    if o.record
+)
+
+
+def fmi_outputs(record: dict, status: int, droop_contacts: int, last_contact: float, psi: float, config, flap_stop):
+    """The FMU's outputs by their FMI names (the order of :data:`OUTPUTS`) from the library's record
+    of one point (the keys of ImpactSystem.outputs and the energy books; see OutputSpec.record) and
+    the unit's own state: contact status, droop-stop contacts and the time of the last [s], the
+    unwrapped azimuth [rad], the configuration and whether the flap stop is enabled.  The one place
+    the record is written."""
+    out = {}
+    for name, key, index in _FROM_RECORD:
+        out[name] = record[key] if index is None else record[key][index]
+    moment = record["stop_moment"]
+    out["droopStop.contact"] = status == DROOP
+    out["droopStop.moment"] = moment if status == DROOP else 0.0
+    out["droopStop.contacts"] = droop_contacts
+    out["droopStop.lastContactTime"] = float(last_contact)
+    out["flapStop.contact"] = status == FLAP
+    out["flapStop.moment"] = moment if status == FLAP else 0.0
+    out["rotor.azimuth"] = math.fmod(psi, 2 * math.pi) % (2 * math.pi)
+    out["droopStop.retracted"] = not config.droop
+    out["flapStop.retracted"] = not (flap_stop and config.flap)
+    return {o.name: out[o.name] for o in OUTPUTS}
 
 
 @dataclass
@@ -384,39 +414,16 @@ class BladeCoSim:
         return self._outputs
 
     def _compute_outputs(self) -> dict:
-        # the library's own output operators on one state (ImpactSystem.outputs), bit-identical to
-        # the rows of simulate_drop
+        # the library's record of the current point (ImpactSystem.outputs, or the compiled step's,
+        # which computes the same), bit-identical to the rows of simulate_drop, then by FMI names
         solver = self.solver
         x, v, (diss, loss, work) = solver.point()
         st = solver.contact
         k = self.run.kernel
         y = k.outputs() if k is not None and k.current else self.system.outputs(st, x, v, solver.physical_load())
+        y["dissipated"], y["impact_loss"], y["external_work"] = float(diss), float(loss), float(work)
         _, droop_contacts, last = self._count
-        strain = y["strain"]
-        moment = y["stop_moment"]
-        cfg = self.system.config
-        return {
-            "hinge.angle": y["hinge_angle"],
-            "tip.deflection": y["tip_deflection"],
-            "tip.velocity": y["tip_velocity"],
-            "gauge[1].strain": strain[0],
-            "gauge[2].strain": strain[1],
-            "gauge[3].strain": strain[2],
-            "droopStop.contact": st == DROOP,
-            "droopStop.moment": moment if st == DROOP else 0.0,
-            "droopStop.contacts": droop_contacts,
-            "droopStop.lastContactTime": float(last),
-            "flapStop.contact": st == FLAP,
-            "flapStop.moment": moment if st == FLAP else 0.0,
-            "energy.mechanical": y["mechanical"],
-            "energy.dissipated": float(diss),
-            "energy.impactLoss": float(loss),
-            "energy.externalWork": float(work),
-            "rotor.azimuth": math.fmod(self.psi, 2 * math.pi) % (2 * math.pi),
-            "blade.rootMoment": y["root_moment"],
-            "droopStop.retracted": not cfg.droop,
-            "flapStop.retracted": not (self.system.flap_stop and cfg.flap),
-        }
+        return fmi_outputs(y, st, droop_contacts, last, self.psi, self.system.config, self.system.flap_stop)
 
     # ------------------------------------------------------------------ state
     STATE_VERSION = 2

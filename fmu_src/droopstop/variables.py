@@ -92,11 +92,17 @@ class ParamSpec:
 
 @dataclass(frozen=True)
 class OutputSpec:
+    """One output (or calculated parameter).  ``record``: where its value is in the library's
+    record of a point (the keys of :meth:`droopstop.dynamics.ImpactSystem.outputs` and the energy
+    books), 'strain[k]' for a strain gauge; empty for the outputs of the unit's own state (contact
+    flags and counts, the azimuth, the stops), :func:`droopstop.cosim.fmi_outputs` says which."""
+
     name: str
     kind: type
     unit: str
     description: str
     start: object
+    record: str = ""
 
 
 @dataclass(frozen=True)
@@ -394,12 +400,23 @@ CALCULATED = tuple(
 )
 
 OUTPUTS = (
-    OutputSpec("hinge.angle", float, "rad", "flap hinge angle beta = w'_a - w'_b (eq. 2.27)", 0.0),
-    OutputSpec("tip.deflection", float, "m", "tip flapping deflection w_tip, up positive (eq. 2.26)", 0.0),
-    OutputSpec("tip.velocity", float, "m/s", "tip flapping velocity", 0.0),
-    OutputSpec("gauge[1].strain", float, "1", "upper-surface strain at gauge 1, -(h/2) w'' (eq. 2.28)", 0.0),
-    OutputSpec("gauge[2].strain", float, "1", "upper-surface strain at gauge 2", 0.0),
-    OutputSpec("gauge[3].strain", float, "1", "upper-surface strain at gauge 3", 0.0),
+    OutputSpec(
+        "hinge.angle", float, "rad", "flap hinge angle beta = w'_a - w'_b (eq. 2.27)", 0.0, record="hinge_angle"
+    ),
+    OutputSpec(
+        "tip.deflection",
+        float,
+        "m",
+        "tip flapping deflection w_tip, up positive (eq. 2.26)",
+        0.0,
+        record="tip_deflection",
+    ),
+    OutputSpec("tip.velocity", float, "m/s", "tip flapping velocity", 0.0, record="tip_velocity"),
+    OutputSpec(
+        "gauge[1].strain", float, "1", "upper-surface strain at gauge 1, -(h/2) w'' (eq. 2.28)", 0.0, record="strain[0]"
+    ),
+    OutputSpec("gauge[2].strain", float, "1", "upper-surface strain at gauge 2", 0.0, record="strain[1]"),
+    OutputSpec("gauge[3].strain", float, "1", "upper-surface strain at gauge 3", 0.0, record="strain[2]"),
     OutputSpec("droopStop.contact", bool, "", "blade on the droop stop", False),
     OutputSpec("droopStop.moment", float, "N.m", "moment of the droop stop on the blade, nose up positive", 0.0),
     OutputSpec("droopStop.contacts", int, "", "number of droop-stop contacts so far", 0),
@@ -408,9 +425,15 @@ OUTPUTS = (
     ),
     OutputSpec("flapStop.contact", bool, "", "blade on the flap stop", False),
     OutputSpec("flapStop.moment", float, "N.m", "moment of the flap stop on the blade, nose up positive", 0.0),
-    OutputSpec("energy.mechanical", float, "J", "kinetic + elastic + stop + gravitational energy", 0.0),
-    OutputSpec("energy.dissipated", float, "J", "energy dissipated by structural damping so far", 0.0),
-    OutputSpec("energy.impactLoss", float, "J", "energy removed at mode switches (impacts) so far", 0.0),
+    OutputSpec(
+        "energy.mechanical", float, "J", "kinetic + elastic + stop + gravitational energy", 0.0, record="mechanical"
+    ),
+    OutputSpec(
+        "energy.dissipated", float, "J", "energy dissipated by structural damping so far", 0.0, record="dissipated"
+    ),
+    OutputSpec(
+        "energy.impactLoss", float, "J", "energy removed at mode switches (impacts) so far", 0.0, record="impact_loss"
+    ),
     OutputSpec(
         "energy.externalWork",
         float,
@@ -418,9 +441,17 @@ OUTPUTS = (
         "work of the aerodynamic load and of the rotor drive on the blade so far (the energy books close: "
         "mechanical + dissipated + impactLoss - externalWork is constant)",
         0.0,
+        record="external_work",
     ),
     OutputSpec("rotor.azimuth", float, "rad", "blade azimuth psi in [0, 2 pi) (0 = aft)", 0.0),
-    OutputSpec("blade.rootMoment", float, "N.m", "flapwise bending moment at the root (shaft), EI w''(0)", 0.0),
+    OutputSpec(
+        "blade.rootMoment",
+        float,
+        "N.m",
+        "flapwise bending moment at the root (shaft), EI w''(0)",
+        0.0,
+        record="root_moment",
+    ),
     OutputSpec("droopStop.retracted", bool, "", "droop stop retracted (no contact possible)", False),
     OutputSpec("flapStop.retracted", bool, "", "flap stop retracted (or not enabled)", False),
 )
