@@ -68,7 +68,7 @@ class Field:
             lo = "-inf" if self.lo is None else f"{self.lo:g}"
             hi = "inf" if self.hi is None else f"{self.hi:g}"
             rng = f" in {left}{lo}, {hi}]"
-        return f"a {names}{rng}"
+        return f"{'an' if names[0] in 'aeiou' else 'a'} {names}{rng}"
 
 
 NUM = (int, float)
@@ -112,6 +112,10 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "duration": Field(NUM, 1.0, lo=0.0, hi=600.0, lo_open=True),
         "file": Field((str,), None),
         "grid": Field((str,), "polar", choices=("polar", "cartesian")),
+        "intensity": Field(NUM, 0.1, lo=0.0, hi=1.0, doc="turbulence: sigma_w / V"),
+        "length_scale": Field(NUM, 20.0, lo=0.0, hi=1000.0, lo_open=True, doc="turbulence: L_w [m]"),
+        "spectrum": Field((str,), "von_karman", choices=("von_karman", "dryden", "kaimal")),
+        "seed": Field((int,), 0, lo=0, hi=2**63 - 1, doc="turbulence: the realisation"),
     },
     "pitch": {
         "collective_deg": Field(NUM, 0.0, lo=-30.0, hi=30.0),
@@ -454,6 +458,16 @@ def _validated(path: Path, doc: dict) -> Scenario:
                 if t["file"] is None:
                     raise field_error(path, f"airwake[{k}].file", None, "a CSV grid file", "is missing")
                 terms.append(AirwakeTerm.table_from_csv(path.parent / t["file"], t["ratio"], t["grid"]))
+            elif t["kind"] == "turbulence":
+                terms.append(
+                    AirwakeTerm(
+                        "turbulence",
+                        float(t["intensity"]),
+                        length_scale=float(t["length_scale"]),
+                        spectrum=t["spectrum"],
+                        seed=int(t["seed"]),
+                    )
+                )
             else:
                 terms.append(AirwakeTerm(t["kind"], t["ratio"], t0=t["t0"], duration=t["duration"]))
         except SourceError as exc:

@@ -24,6 +24,8 @@ azimuth psi, position p = hub + r (cos psi, sin psi), as a sum of terms, each a 
     half_disk:      V_z = k V  where (p - hub) . d < 0 (the windward half), else 0
     gust:           V_z = k V (1 - cos(2 pi (t - t0) / T)) / 2   for t0 <= t <= t0 + T (1-cosine)
     table:          V_z = k V g(r, psi) or k V g(x, y), g a CSV grid interpolated linearly (scipy)
+    turbulence:     V_z = k V w1(p - V d t)   (k = sigma_w / V, w1 a frozen unit-variance field with
+                    a von Karman, Dryden or Kaimal spectrum of length scale L_w, harness.turbulence)
 """
 
 from __future__ import annotations
@@ -164,12 +166,18 @@ class AirwakeTerm:
     t0: float = 0.0  # gust start [s]
     duration: float = 1.0  # gust length [s]
     grid: str = "polar"  # table: 'polar' (r [m], psi [deg]) or 'cartesian' (x, y [m])
+    length_scale: float = 20.0  # turbulence: L_w [m]
+    spectrum: str = "von_karman"  # turbulence: von_karman, dryden or kaimal
+    seed: int = 0  # turbulence: the realisation
     axis0: np.ndarray | None = None
     axis1: np.ndarray | None = None
     values: np.ndarray | None = None
     _interp: object = field(default=None, repr=False)
+    # the turbulence realisation, built at first use; not an init field, so that a replace() with
+    # another seed never carries the old realisation over
+    _field: object = field(default=None, init=False, repr=False, compare=False)
 
-    KINDS = ("uniform", "gradient", "half_disk", "gust", "table")
+    KINDS = ("uniform", "gradient", "half_disk", "gust", "table", "turbulence")
 
     def __post_init__(self):
         if self.kind not in self.KINDS:
@@ -178,6 +186,15 @@ class AirwakeTerm:
             raise SourceError(f"airwake {self.kind} ratio must be finite, got {self.ratio!r}")
         if self.kind == "gust" and not (math.isfinite(self.duration) and self.duration > 0):
             raise SourceError(f"gust duration must be > 0 s, got {self.duration!r}")
+        if self.kind == "turbulence":
+            from .turbulence import SPECTRA
+
+            if not self.ratio >= 0:
+                raise SourceError(f"turbulence intensity sigma_w / V = {self.ratio!r} must be >= 0")
+            if not (math.isfinite(self.length_scale) and self.length_scale > 0):
+                raise SourceError(f"turbulence length scale {self.length_scale!r} m must be finite and > 0")
+            if self.spectrum not in SPECTRA:
+                raise SourceError(f"turbulence spectrum {self.spectrum!r} is not one of {', '.join(SPECTRA)}")
         if self.kind == "table":
             from scipy.interpolate import RegularGridInterpolator
 
@@ -230,6 +247,33 @@ class AirwakeTerm:
             return cls("table", ratio, grid=grid, axis0=body[:, 0], axis1=axis1, values=body[:, 1:])
         except SourceError as exc:
             raise SourceError(f"{str(path)!r}: {exc}") from None
+
+    def turbulence_at(self, t: float, r: np.ndarray, psi: float, hub: np.ndarray, d: np.ndarray, speed: float):
+        """sigma_w / V times the unit field at the stations (the turbulence term; see
+        :mod:`harness.turbulence`): the frozen field moves with the wind, so a point p sees, at
+        time t, the field at p - speed d t, in the field's frame (x along the wind d, y across)."""
+        if self.ratio == 0:
+            return 0.0
+        f = self.field()
+        px, py = hub[0] + r * math.cos(psi), hub[1] + r * math.sin(psi)
+        along = px * d[0] + py * d[1] - speed * t
+        across = -px * d[1] + py * d[0]
+        return self.ratio * f.at(along, across)
+
+    def field(self):
+        """The unit-variance realisation of this term, generated at first use (once per term):
+        periodic over 32 L_w (at least 600 m: a 15 s run at 60 kt covers 463 m) along the wind and
+        8 L_w (at least 64 m: the tandem's disks span 26 m) across, on a grid of L_w / 32 (at least
+        0.25 m, half the stations' spacing); tests/test_turbulence.py checks the statistics at
+        L_w / 32.  It costs 45-70 ms (L_w 30 to 5 m), 5-9 % of an engagement of three blades (0.75-0.9 s
+        through the core engine)."""
+        if self._field is None:
+            from .turbulence import TurbulenceField
+
+            L = float(self.length_scale)
+            extent = (max(32 * L, 600.0), max(8 * L, 64.0))
+            self._field = TurbulenceField(self.spectrum, 1.0, L, int(self.seed), extent, max(L / 32, 0.25))
+        return self._field
 
     def coverage_problem(self, radii, hubs) -> str | None:
         """Why this table term cannot serve stations at ``radii`` [m] of rotors at ``hubs`` [(x, y) m]
@@ -324,6 +368,11 @@ class Airwake:
             elif k == "gust":
                 if term.t0 <= t <= term.t0 + term.duration:
                     out = out + term.ratio * 0.5 * (1 - math.cos(2 * math.pi * (t - term.t0) / term.duration))
+            elif k == "turbulence":
+                if term.ratio != 0:  # zero intensity: the deterministic airwake, bit for bit
+                    if where is None:
+                        where, d = np.asarray(hub, float), self.direction
+                    out = out + term.turbulence_at(t, r, psi, where, d, self.speed)
             else:
                 if where is None:
                     where, d = np.asarray(hub, float), self.direction

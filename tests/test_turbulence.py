@@ -110,3 +110,66 @@ def test_bad_field_parameters_are_refused(kwargs, match):
     args = dict(spectrum="dryden", sigma=1.0, length_scale=L, seed=0, extent=(10 * L, 10 * L), dx=DX) | kwargs
     with pytest.raises(ValueError, match=match):
         TurbulenceField(**args)
+
+
+# ---------------------------------------------------------------------------- the airwake term
+def _airwake(*extra):
+    from harness.sources import Airwake, AirwakeTerm
+
+    terms = [AirwakeTerm("uniform", -0.05), AirwakeTerm("half_disk", -0.25), AirwakeTerm("gust", -0.2, 1.0, 3.0)]
+    return Airwake(20.0, 30.0, terms + list(extra))
+
+
+def test_zero_intensity_is_the_deterministic_airwake_bit_for_bit():
+    from harness.sources import AirwakeTerm
+
+    plain, zero = _airwake(), _airwake(AirwakeTerm("turbulence", 0.0, length_scale=15.0, seed=3))
+    rng = np.random.default_rng(0)
+    r = np.linspace(0.4, 7.5, 15)
+    for _ in range(200):
+        t, psi = float(rng.uniform(0, 15)), float(rng.uniform(0, 7))
+        a, b = plain.vertical(t, r, psi, (5.0, 0.0), 7.77), zero.vertical(t, r, psi, (5.0, 0.0), 7.77)
+        assert a.tobytes() == b.tobytes()
+
+
+def test_the_field_is_frozen_and_moves_with_the_wind():
+    """A point p sees at t + dt what the point p - U dt saw at t: the blades of a rotor and both
+    rotors of a tandem sample one field, correlated in space and time."""
+    from harness.sources import Airwake, AirwakeTerm
+
+    term = AirwakeTerm("turbulence", 0.15, length_scale=15.0, spectrum="dryden", seed=5)
+    aw = Airwake(20.0, 30.0, [term])
+    d = aw.direction
+    r = np.array([3.0])
+    hub = np.array([5.0, 0.0])
+    for psi in (0.3, 2.0, 4.0):
+        p = hub + r[0] * np.array([np.cos(psi), np.sin(psi)])
+        upwind = p - 20.0 * 0.5 * d  # where the air at p at t = 1.5 s was at t = 1.0 s
+        w_now = aw.vertical(1.5, r, psi, hub, 7.77)
+        rel = upwind - hub
+        w_before = aw.vertical(1.0, np.array([np.hypot(*rel)]), float(np.arctan2(rel[1], rel[0])), hub)
+        assert w_now[0] == pytest.approx(w_before[0], rel=1e-9, abs=1e-12)
+    assert float(np.std([aw.vertical(t, r, 1.0, hub)[0] for t in np.linspace(0, 30, 3001)])) > 0.5 * 0.15 * 20.0
+
+
+@pytest.mark.parametrize(
+    "entry, key, expect",
+    [
+        ("intensity = -0.1", "airwake[0].intensity = -0.1", "a number in [0, 1]"),
+        ("length_scale = 0", "airwake[0].length_scale = 0", "a number in (0, 1000]"),
+        ('spectrum = "gauss"', "airwake[0].spectrum = 'gauss'", "'von_karman', 'dryden', 'kaimal'"),
+        ("seed = -3", "airwake[0].seed = -3", "an integer in [0,"),
+        ("seed = 1.5", "airwake[0].seed = 1.5", "has the wrong type"),
+    ],
+)
+def test_bad_turbulence_entries_exit_2_with_the_key_and_the_range(tmp_path, capsys, entry, key, expect):
+    from harness.cli import main
+
+    path = tmp_path / "t.toml"
+    path.write_text(
+        '[scenario]\nname = "t"\nkind = "engage"\n[run]\nstop_time = 0.01\nstep = 0.005\n'
+        f'[wind]\nspeed_kt = 20\n[[airwake]]\nkind = "turbulence"\n{entry}\n'
+    )
+    assert main(["show", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert key in err and expect in err and str(path) in err, err
