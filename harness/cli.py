@@ -226,6 +226,8 @@ def cmd_show(args) -> int:
             "base_scenarios": {kind: base.name for kind, base in env.bases.items()},
             "speeds_kt": env.speeds_kt,
             "azimuths_deg": env.azimuths_deg,
+            "realisations": env.realisations,
+            "risk": env.risk,
             "stop_time_s": next(iter(env.bases.values())).stop_time,
             "blades": next(iter(env.bases.values())).blades,
         }
@@ -267,6 +269,14 @@ def cmd_envelope(args) -> int:
     except ScenarioError as exc:
         print(f"droopstop: bad scenario: {exc}", file=sys.stderr)
         return 2
+    if args.realisations is not None:
+        from .envelope import set_realisations
+
+        try:
+            set_realisations(env, args.realisations, "--realisations")
+        except ScenarioError as exc:
+            print(f"droopstop: bad input: {exc}", file=sys.stderr)
+            return 2
     why = (
         _engine_problem(args)
         or _fmu_problem(args.fmu)
@@ -355,6 +365,12 @@ def main(argv=None) -> int:
         help="address of the embedded cluster's dashboard (default: localhost, a free port)",
     )
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument(
+        "--realisations",
+        type=int,
+        default=None,
+        help="turbulence realisations per cell (a probabilistic envelope; default: the scenario's, or 1)",
+    )
     p.add_argument(
         "--engine",
         choices=ENGINES,

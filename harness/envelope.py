@@ -61,6 +61,8 @@ COLUMNS = (
     "kind",
     "speed_kt",
     "azimuth_deg",
+    "realisation",
+    "seed",
     "status",
     "strike",
     "max_down_tip_in_sector_m",
@@ -79,7 +81,12 @@ ENVELOPE_SCHEMA = {
     "azimuths_deg": Field((list,), None),
     "stop_time": Field((int, float), None, lo=0.0, hi=600.0, lo_open=True),
     "blades": Field((int,), None, lo=1, hi=8),
+    "realisations": Field((int,), None, lo=1, hi=100000, doc="turbulence realisations per cell"),
+    "risk": Field((int, float), None, lo=0.0, hi=1.0, lo_open=True, doc="the boundary's upper-bound risk level"),
 }
+
+#: the two-sided 95 % normal quantile of the Wilson interval
+Z95 = 1.959963984540054
 
 
 @dataclass
@@ -89,16 +96,43 @@ class Envelope:
     bases: dict  # kind -> Scenario
     speeds_kt: list
     azimuths_deg: list
+    realisations: int = 1  # > 1: that many turbulence realisations per cell (a probabilistic envelope)
+    risk: float = 0.05  # the boundary: cells whose strike probability's upper 95 % bound is above it
 
     def cases(self) -> list:
-        """(case id, kind, speed [kt], azimuth [deg]) of every case, in a fixed order."""
+        """(case id, kind, speed [kt], azimuth [deg], realisation or None) of every case, in a fixed
+        order (realisation None: the deterministic envelope, one case per cell)."""
+        ks = [None] if self.realisations == 1 else list(range(self.realisations))
         return [
-            (case_id(kind, v, a), kind, v, a) for kind in self.bases for v in self.speeds_kt for a in self.azimuths_deg
+            (case_id(kind, v, a, k), kind, v, a, k)
+            for kind in self.bases
+            for v in self.speeds_kt
+            for a in self.azimuths_deg
+            for k in ks
         ]
 
 
-def case_id(kind: str, speed_kt: float, azimuth_deg: float) -> str:
-    return f"{kind}:{speed_kt:g}kt:{azimuth_deg:g}deg"
+def case_id(kind: str, speed_kt: float, azimuth_deg: float, realisation: int | None = None) -> str:
+    cell = f"{kind}:{speed_kt:g}kt:{azimuth_deg:g}deg"
+    return cell if realisation is None else f"{cell}#r{realisation}"
+
+
+def realisation_seed(seed: int, kind: str, speed_kt: float, azimuth_deg: float, realisation: int) -> int:
+    """The turbulence seed of one realisation of a cell, derived from the case (and the base
+    scenario's seed): a sweep is reproducible and --resume exact per (cell, realisation)."""
+    text = f"{int(seed)}|{kind}|{speed_kt:g}|{azimuth_deg:g}|{int(realisation)}"
+    return int(hashlib.sha256(text.encode()).hexdigest()[:15], 16)
+
+
+def wilson(strikes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval (lower, upper) of a probability from ``strikes`` of ``n`` trials."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = strikes / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def _grid(path, key, value, lo, hi):
@@ -164,7 +198,27 @@ def _envelope(path: Path, doc: dict) -> Envelope:
         raise field_error(path, "envelope.engage", None, "an engage and/or a disengage base scenario", "is missing")
     speeds = _grid(path, "speeds_kt", env.get("speeds_kt", list(range(0, 61, 5))), 0.0, 150.0)
     azimuths = _grid(path, "azimuths_deg", env.get("azimuths_deg", list(range(0, 346, 15))), -360.0, 360.0)
-    return Envelope(path, name, bases, speeds, azimuths)
+    out = Envelope(path, name, bases, speeds, azimuths)
+    if env.get("risk") is not None:
+        out.risk = float(env["risk"])
+    if env.get("realisations") is not None:
+        set_realisations(out, int(env["realisations"]), f"{path}: envelope.realisations")
+    return out
+
+
+def set_realisations(envelope: Envelope, n: int, where: str) -> None:
+    """Make ``envelope`` probabilistic with ``n`` realisations per cell (ScenarioError naming ``where``
+    when n is not an integer >= 1, or > 1 for a base scenario without a turbulence term)."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
+        raise ScenarioError(f"{where} = {n!r} is out of range; allowed: an integer in [1, 100000]")
+    if n > 1:
+        for kind, base in envelope.bases.items():
+            if not any(t.kind == "turbulence" for t in base.airwake.terms):
+                raise ScenarioError(
+                    f"{where} = {n} needs a turbulence airwake term in the {kind} base scenario {base.name!r}: "
+                    f"the realisations of a deterministic airwake are all the same run"
+                )
+    envelope.realisations = n
 
 
 # ---------------------------------------------------------------------------- the task
@@ -195,14 +249,26 @@ class CaseFailed(RuntimeError):
     """A case whose run failed (raised so that Dask retries it once)."""
 
 
-def run_case(fmu_bytes: bytes | None, base, kind: str, speed_kt: float, azimuth_deg: float) -> dict:
-    """One envelope case: the base scenario in this wind; the row of cases.csv (raises CaseFailed).
-    ``fmu_bytes``: the FMU to run it through, or None for the FMU's core in this process."""
+def run_case(
+    fmu_bytes: bytes | None, base, kind: str, speed_kt: float, azimuth_deg: float, realisation: int | None = None
+) -> dict:
+    """One envelope case: the base scenario in this wind (and, ``realisation`` not None, that
+    realisation of its turbulence); the row of cases.csv (raises CaseFailed).  ``fmu_bytes``: the
+    FMU to run it through, or None for the FMU's core in this process."""
     from .coupling import blade_specs
 
     tic = time.perf_counter()
     coupling = _coupling(fmu_bytes)
-    airwake = replace(base.airwake, speed=speed_kt * KT, azimuth_deg=azimuth_deg)
+    terms, seed = base.airwake.terms, ""
+    if realisation is not None:
+        terms = [
+            replace(t, seed=realisation_seed(t.seed, kind, speed_kt, azimuth_deg, realisation))
+            if t.kind == "turbulence"
+            else t
+            for t in terms
+        ]
+        seed = next(t.seed for t in terms if t.kind == "turbulence")
+    airwake = replace(base.airwake, speed=speed_kt * KT, azimuth_deg=azimuth_deg, terms=terms)
     blades = blade_specs(base)
     res = coupling.run(blades, base.stop_time, base.step, base.rpm, airwake, base.pitch, base.length)
     if not res.ok:
@@ -217,10 +283,12 @@ def run_case(fmu_bytes: bytes | None, base, kind: str, speed_kt: float, azimuth_
             margin = min(margin, float((arr["tip.deflection"][inside] + clearance).min()))
         contacts += int(arr["droopStop.contacts"][-1]) + int(np.sum(np.diff(arr["flapStop.contact"].astype(int)) > 0))
     return {
-        "case": case_id(kind, speed_kt, azimuth_deg),
+        "case": case_id(kind, speed_kt, azimuth_deg, realisation),
         "kind": kind,
         "speed_kt": speed_kt,
         "azimuth_deg": azimuth_deg,
+        "realisation": "" if realisation is None else realisation,
+        "seed": seed,
         "status": "finished",
         "strike": int(margin < 0),
         "max_down_tip_in_sector_m": deepest if math.isfinite(deepest) else "",
@@ -282,12 +350,14 @@ class Store:
 
 
 # ---------------------------------------------------------------------------- the sweep
-def _failed_row(kind, speed, azimuth, message, wall) -> dict:
+def _failed_row(kind, speed, azimuth, message, wall, realisation=None) -> dict:
     return {
-        "case": case_id(kind, speed, azimuth),
+        "case": case_id(kind, speed, azimuth, realisation),
         "kind": kind,
         "speed_kt": speed,
         "azimuth_deg": azimuth,
+        "realisation": "" if realisation is None else realisation,
+        "seed": "",
         "status": "failed",
         "strike": "",
         "max_down_tip_in_sector_m": "",
@@ -367,15 +437,15 @@ def sweep(
 
     try:
         if workers == 0:
-            for _cid, kind, v, a in todo:
+            for _cid, kind, v, a, k in todo:
                 tic = time.perf_counter()
                 try:
-                    row = run_case(fmu_bytes, envelope.bases[kind], kind, v, a)
+                    row = run_case(fmu_bytes, envelope.bases[kind], kind, v, a, k)
                 except CaseFailed:
                     try:  # retried once, as Dask would
-                        row = run_case(fmu_bytes, envelope.bases[kind], kind, v, a)
+                        row = run_case(fmu_bytes, envelope.bases[kind], kind, v, a, k)
                     except CaseFailed as exc:
-                        row = _failed_row(kind, v, a, str(exc), time.perf_counter() - tic)
+                        row = _failed_row(kind, v, a, str(exc), time.perf_counter() - tic, k)
                 record(row)
         else:
             import dask
@@ -404,16 +474,18 @@ def sweep(
                 blob = None if fmu_bytes is None else client.scatter(fmu_bytes, broadcast=True)
                 bases = {k: client.scatter(b, broadcast=True) for k, b in envelope.bases.items()}
                 futures = {}
-                for cid, kind, v, a in todo:
-                    f = client.submit(run_case, blob, bases[kind], kind, v, a, key=f"case-{cid}", retries=1, pure=False)
-                    futures[f] = (kind, v, a, time.perf_counter())
+                for cid, kind, v, a, k in todo:
+                    f = client.submit(
+                        run_case, blob, bases[kind], kind, v, a, k, key=f"case-{cid}", retries=1, pure=False
+                    )
+                    futures[f] = (kind, v, a, k, time.perf_counter())
                 for f in as_completed(futures):
-                    kind, v, a, tic = futures[f]
+                    kind, v, a, k, tic = futures[f]
                     if f.status == "finished":
                         row = f.result()
                     else:
                         exc = f.exception()
-                        row = _failed_row(kind, v, a, f"{type(exc).__name__}: {exc}", time.perf_counter() - tic)
+                        row = _failed_row(kind, v, a, f"{type(exc).__name__}: {exc}", time.perf_counter() - tic, k)
                     record(row)
             finally:
                 client.close()
@@ -436,8 +508,54 @@ def sweep(
 
 
 # ---------------------------------------------------------------------------- the envelope
+#: envelope.csv of a probabilistic envelope: one row per cell
+CELL_COLUMNS = (
+    "kind",
+    "speed_kt",
+    "azimuth_deg",
+    "realisations",
+    "finished",
+    "strikes",
+    "strike_probability",
+    "wilson95_low",
+    "wilson95_high",
+    "unsafe",
+    "clearance_mean_m",
+    "clearance_p5_m",
+    "clearance_worst_m",
+)
+
+
+def cell_statistics(envelope: Envelope, rows: dict, kind: str, v: float, a: float) -> dict:
+    """A probabilistic cell from its realisations' rows: the strike probability with its 95 % Wilson
+    interval, whether its upper bound is above the risk level (the boundary), and the minimum-
+    clearance distribution over the realisations (mean, 5th percentile, worst)."""
+    got = [rows.get(case_id(kind, v, a, k)) for k in range(envelope.realisations)]
+    done = [r for r in got if r is not None and r["status"] == "finished"]
+    strikes = sum(int(r["strike"]) for r in done)
+    lo, hi = wilson(strikes, len(done))
+    clear = np.array([float(r["min_clearance_m"]) for r in done if r["min_clearance_m"] not in ("", None)])
+    return {
+        "kind": kind,
+        "speed_kt": f"{v:g}",
+        "azimuth_deg": f"{a:g}",
+        "realisations": envelope.realisations,
+        "finished": len(done),
+        "strikes": strikes,
+        "strike_probability": repr(strikes / len(done)) if done else "",
+        "wilson95_low": repr(lo) if done else "",
+        "wilson95_high": repr(hi) if done else "",
+        "unsafe": int(hi > envelope.risk) if done else "",
+        "clearance_mean_m": repr(float(clear.mean())) if len(clear) else "",
+        "clearance_p5_m": repr(float(np.percentile(clear, 5))) if len(clear) else "",
+        "clearance_worst_m": repr(float(clear.min())) if len(clear) else "",
+    }
+
+
 def write_envelope(envelope: Envelope, rows: dict, folder: Path) -> dict:
     """envelope.csv (the grid, sorted) and envelope.png (the polar chart)."""
+    if envelope.realisations > 1:
+        return _write_probabilistic(envelope, rows, folder)
     lines = ["kind,speed_kt,azimuth_deg,status,strike,min_clearance_m,max_down_tip_in_sector_m"]
     grids = {}
     for kind in envelope.bases:
@@ -461,7 +579,26 @@ def write_envelope(envelope: Envelope, rows: dict, folder: Path) -> dict:
     return {"envelope_csv": csv_path, "envelope_png": png}
 
 
-def _polar_chart(envelope: Envelope, grids: dict, path: Path):
+def _write_probabilistic(envelope: Envelope, rows: dict, folder: Path) -> dict:
+    lines = [",".join(CELL_COLUMNS)]
+    grids, unsafe = {}, {}
+    for kind in envelope.bases:
+        shape = (len(envelope.speeds_kt), len(envelope.azimuths_deg))
+        P, U = np.full(shape, np.nan), np.full(shape, np.nan)
+        for i, v in enumerate(envelope.speeds_kt):
+            for j, a in enumerate(envelope.azimuths_deg):
+                c = cell_statistics(envelope, rows, kind, v, a)
+                lines.append(",".join(str(c[k]) for k in CELL_COLUMNS))
+                if c["finished"]:
+                    P[i, j], U[i, j] = float(c["strike_probability"]), float(c["unsafe"])
+        grids[kind], unsafe[kind] = P, U
+    text = "\n".join(lines) + "\n"
+    csv_path = atomic_write(folder / "envelope.csv", lambda p: p.write_text(text))
+    png = atomic_write(folder / "envelope.png", lambda p: _polar_chart(envelope, grids, p, unsafe))
+    return {"envelope_csv": csv_path, "envelope_png": png}
+
+
+def _polar_chart(envelope: Envelope, grids: dict, path: Path, unsafe: dict | None = None):
     """Ship-envelope layout: relative wind azimuth around (0 = the bow at the top, clockwise, 90 =
     starboard), wind speed over the deck outwards; safe green, strike red, failed or missing grey;
     the strike boundary drawn where safe and unsafe cells meet."""
@@ -485,14 +622,21 @@ def _polar_chart(envelope: Envelope, grids: dict, path: Path):
     a_edges = np.concatenate([az_sorted - np.concatenate([[da[-1]], da[:-1]]) / 2, [az_sorted[-1] + da[-1] / 2]])
     dv = np.diff(v) if len(v) > 1 else np.array([5.0])
     v_edges = np.concatenate([[max(0.0, v[0] - dv[0] / 2)], (v[:-1] + v[1:]) / 2, [v[-1] + dv[-1] / 2]])
-    cmap = ListedColormap(["#3a9d4a", "#d6342c"]).with_extremes(bad="#bbbbbb")
+    if unsafe is None:
+        cmap = ListedColormap(["#3a9d4a", "#d6342c"]).with_extremes(bad="#bbbbbb")
+    else:  # a probabilistic envelope: the strike probability as a colour scale
+        cmap = plt.get_cmap("RdYlGn_r").with_extremes(bad="#bbbbbb")
+    boundaries = grids if unsafe is None else unsafe
     for ax, kind in zip(axes, kinds):
         S = np.ma.masked_invalid(grids[kind][:, order])
         T, R = np.meshgrid(np.radians(a_edges), v_edges)
-        ax.pcolormesh(T, R, S, cmap=cmap, vmin=0, vmax=1, shading="flat", edgecolors="white", linewidth=0.3)
-        if np.nanmax(grids[kind], initial=0) > 0 and np.nanmin(grids[kind], initial=1) < 1 and len(v) > 1:
+        mesh = ax.pcolormesh(T, R, S, cmap=cmap, vmin=0, vmax=1, shading="flat", edgecolors="white", linewidth=0.3)
+        if unsafe is not None:
+            fig.colorbar(mesh, ax=ax, shrink=0.7, pad=0.1, label="strike probability")
+        B = boundaries[kind]
+        if np.nanmax(B, initial=0) > 0 and np.nanmin(B, initial=1) < 1 and len(v) > 1:
             tc = np.radians(np.concatenate([az_sorted, [az_sorted[0] + 360.0]]))
-            Z = np.concatenate([grids[kind][:, order], grids[kind][:, order[:1]]], axis=1)
+            Z = np.concatenate([B[:, order], B[:, order[:1]]], axis=1)
             Tc, Rc = np.meshgrid(tc, v)
             ax.contour(Tc, Rc, np.nan_to_num(Z, nan=0.0), levels=[0.5], colors="k", linewidths=1.6)
         ax.set_theta_zero_location("N")
@@ -500,8 +644,13 @@ def _polar_chart(envelope: Envelope, grids: dict, path: Path):
         ax.set_rlim(0, v_edges[-1])
         ax.set_title(f"{kind}: tunnel-strike envelope", fontsize=11)
         ax.text(0, v_edges[-1] * 1.12, "bow", ha="center", fontsize=8)
-    fig.suptitle(
-        f"{envelope.name}\nsafe (green) / strike (red) by wind over the deck [kt] and relative azimuth", fontsize=10
-    )
+    if unsafe is None:
+        what = "safe (green) / strike (red) by wind over the deck [kt] and relative azimuth"
+    else:
+        what = (
+            f"strike probability of {envelope.realisations} turbulence realisations per cell; boundary: the upper "
+            f"95 % bound above {envelope.risk:g}"
+        )
+    fig.suptitle(f"{envelope.name}\n{what}", fontsize=10)
     fig.savefig(path, format="png", dpi=110)
     plt.close(fig)
