@@ -7,6 +7,8 @@
    summary.json, PNG plots) under ``results/<scenario>/``.  Prints the drop-test peaks against the
    thesis and the tunnel-strike summaries.
 4. A reduced safe-engagement envelope on Dask (scenarios/h46_envelope_demo.toml): the polar chart.
+5. A reduced probabilistic envelope in turbulence (scenarios/h46_envelope_turbulent_demo.toml): the
+   strike probability per cell with its 95 % Wilson interval, and its polar chart.
 """
 
 from __future__ import annotations
@@ -124,6 +126,31 @@ def envelope(out: Path, fmu: Path) -> bool:
     return result["failed"] == 0
 
 
+def probabilistic_envelope(out: Path, fmu: Path) -> bool:
+    """The reduced probabilistic envelope of scenarios/h46_envelope_turbulent_demo.toml."""
+    import csv
+    import shutil
+
+    from .envelope import load_envelope, sweep
+
+    env = load_envelope(ROOT / "scenarios" / "h46_envelope_turbulent_demo.toml")
+    print(
+        f"\n== probabilistic envelope {env.name}: {len(env.cases())} cases ({env.realisations} turbulence "
+        f"realisations per cell) on Dask"
+    )
+    shutil.rmtree(Path(out) / env.name, ignore_errors=True)
+    result = sweep(env, fmu, out, progress=False)
+    for c in csv.DictReader(open(result["envelope_csv"])):
+        if int(c["strikes"]):
+            print(
+                f"  {float(c['speed_kt']):g} kt from {float(c['azimuth_deg']):g} deg: strike probability "
+                f"{float(c['strike_probability']):.2f} (95 % Wilson [{float(c['wilson95_low']):.2f}, "
+                f"{float(c['wilson95_high']):.2f}]), worst clearance {float(c['clearance_worst_m']):.3f} m"
+            )
+    print(f"  polar chart {result['envelope_png']}, cells {result['envelope_csv']}")
+    return result["failed"] == 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("results"), help="output folder")
@@ -138,6 +165,7 @@ def main(argv=None) -> int:
     print(f"\n== FMU: {fmu}\n== scenarios through the FMU (FMPy):")
     ok &= scenarios(args.out, fmu)
     ok &= envelope(args.out, fmu)
+    ok &= probabilistic_envelope(args.out, fmu)
     return 0 if ok else 1
 
 

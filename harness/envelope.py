@@ -648,8 +648,8 @@ def _polar_chart(envelope: Envelope, grids: dict, path: Path, unsafe: dict | Non
         what = "safe (green) / strike (red) by wind over the deck [kt] and relative azimuth"
     else:
         what = (
-            f"strike probability of {envelope.realisations} turbulence realisations per cell; boundary: the upper "
-            f"95 % bound above {envelope.risk:g}"
+            f"strike probability, {envelope.realisations} turbulence realisations per cell\n"
+            f"boundary (black): its upper 95 % bound above {envelope.risk:g}"
         )
     fig.suptitle(f"{envelope.name}\n{what}", fontsize=10)
     fig.savefig(path, format="png", dpi=110)
