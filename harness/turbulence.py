@@ -24,6 +24,12 @@ Dryden g(r) = exp(-r/L) (1 - r/(2L)); for all three the cosine transform of F_1 
 The field is frozen and moves with the wind over the deck: a point p of the hub frame sees, at
 time t, the field at p - U t (U the wind vector).  All blades of a rotor, and both rotors of a
 tandem, sample the same realisation, so their gusts are correlated in space and time.
+
+Written here on scipy.fft rather than taken from a generator package: pyconturb makes Kaimal/IEC
+time series at fixed points (no von Karman or Dryden, and no planar field to convect past moving
+blade stations); hipersim's Mann generator has the von Karman tensor (Gamma = 0) but neither
+Dryden nor Kaimal, and three components on a 3-D box where one component on a plane is needed.
+The planar scalar field above is 60 lines.
 """
 
 from __future__ import annotations

@@ -173,3 +173,18 @@ def test_bad_turbulence_entries_exit_2_with_the_key_and_the_range(tmp_path, caps
     assert main(["show", str(path)]) == 2
     err = capsys.readouterr().err
     assert key in err and expect in err and str(path) in err, err
+
+
+def test_both_rotors_of_a_tandem_sample_one_field():
+    """The fore and the aft rotor (hubs 10 m apart) see the same value at the same point and time."""
+    from harness.sources import Airwake, AirwakeTerm
+
+    aw = Airwake(25.0, 45.0, [AirwakeTerm("turbulence", 0.2, length_scale=15.0, seed=9)])
+    aft, fore = np.array([5.0, 0.0]), np.array([-5.0, 0.0])
+    point = np.array([0.0, 3.0])  # inside both disks (R = 7.77 m)
+    for t in (0.0, 2.5, 7.0):
+        w = []
+        for hub in (aft, fore):
+            rel = point - hub
+            w.append(aw.vertical(t, np.array([np.hypot(*rel)]), float(np.arctan2(rel[1], rel[0])), hub)[0])
+        assert w[0] == pytest.approx(w[1], rel=1e-12, abs=1e-12) and w[0] != 0.0
