@@ -265,8 +265,8 @@ class AirwakeTerm:
         periodic over 32 L_w (at least 600 m: a 15 s run at 60 kt covers 463 m) along the wind and
         8 L_w (at least 64 m: the tandem's disks span 26 m) across, on a grid of L_w / 32 (at least
         0.25 m, half the stations' spacing); tests/test_turbulence.py checks the statistics at
-        L_w / 32.  It costs 45-70 ms (L_w 30 to 5 m), 5-9 % of an engagement of three blades (0.75-0.9 s
-        through the core engine)."""
+        L_w / 32.  It costs 45-85 ms (L_w 30 to 5 m), 4-6 % of an engagement of three blades
+        (benchmarks/bench_turbulence.py: 1.2-1.4 s through the core engine)."""
         if self._field is None:
             from .turbulence import TurbulenceField
 
