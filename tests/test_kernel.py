@@ -80,8 +80,12 @@ def test_the_kernel_agrees_with_the_reference(engine, name, method):
             scale = energy if col.startswith("energy.") else max(float(np.ptp(b[col])), 1e-300)
             worst = float(np.max(np.abs(a[col] - b[col]))) / scale
             # measured: 1e-15 .. 2.4e-11 (swap_off's chatter), the impact losses up to 6.8e-11 of the
-            # energy (drop_9p7); the reference itself across BLAS kernels: 9.2e-8 (the reference CSV)
-            assert worst <= 1e-10, (blade, col, worst)
+            # energy (drop_9p7); the reference itself across BLAS kernels: 9.2e-8 (the reference CSV).
+            # One exception: swap_off's stop moment is its penalty spring's, K_beta (beta - beta_DS)
+            # with K_beta = 1e6 x the weight moment, so it carries the hinge angle's round-off times
+            # 1e6 through the chatter: 2.4e-11 under SkylakeX, 1.19e-10 under Haswell's kernels
+            limit = 1e-9 if (method == "swap_off" and col.endswith(".moment")) else 1e-10
+            assert worst <= limit, (blade, col, worst)
         if method == "swap_off":
             # the reference's own count varies with the BLAS kernels here (see below): the
             # landings after a flight must agree
