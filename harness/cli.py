@@ -99,6 +99,16 @@ def _fmu_problem(path) -> str | None:
     return None
 
 
+def _engine_fmu(args) -> Path | None:
+    """The FMU of ``--engine fmu`` (built when needed, pythonfmu's exit fix installed), None for core."""
+    if args.engine != "fmu":
+        return None
+    from harness.fmu_run import install_exit_fix
+
+    install_exit_fix()
+    return ensure_fmu(args.fmu)
+
+
 def _engine_problem(args) -> str | None:
     if args.engine == "core" and args.fmu is not None:
         return f"--fmu {str(args.fmu)!r} is for --engine fmu; --engine core runs the FMU's core in this process"
@@ -121,7 +131,6 @@ def scheduler_problem(address: str) -> str | None:
 
 
 def cmd_run(args) -> int:
-    from harness.fmu_run import install_exit_fix
 
     from .runner import run_scenario
     from .scenario import ScenarioError, load_scenario
@@ -141,10 +150,7 @@ def cmd_run(args) -> int:
     if why:
         print(f"droopstop: bad input: {why}", file=sys.stderr)
         return 2
-    fmu = None
-    if args.engine == "fmu":
-        install_exit_fix()
-        fmu = ensure_fmu(args.fmu)
+    fmu = _engine_fmu(args)
     runs = max(1, len(scenario.methods)) if scenario.kind == "compare" else 1
     update, close = _progress(scenario.stop_time * runs, not args.no_progress)
     done = {"offset": 0.0, "last": 0.0}
@@ -249,7 +255,6 @@ def cmd_show(args) -> int:
 
 
 def cmd_envelope(args) -> int:
-    from harness.fmu_run import install_exit_fix
 
     from .envelope import load_envelope, sweep
     from .scenario import ScenarioError
@@ -293,10 +298,7 @@ def cmd_envelope(args) -> int:
         except ScenarioError as exc:
             print(f"droopstop: bad input: {exc}", file=sys.stderr)
             return 2
-    fmu = None
-    if args.engine == "fmu":
-        install_exit_fix()
-        fmu = ensure_fmu(args.fmu)
+    fmu = _engine_fmu(args)
     tic = time.perf_counter()
     try:
         result = sweep(

@@ -135,11 +135,11 @@ def validate_parameters(values: dict) -> tuple[dict, list]:
                         f"{stop}.engageSpeed = {lo!r} must be below {stop}.retractSpeed = {hi!r} (the hysteresis of "
                         f"the counterweight): lower {stop}.engageSpeed or raise {stop}.retractSpeed"
                     )
-        preset = get_preset(clean["blade.preset"])
-        if not math.isclose(preset.droop_stop_angle, clean["droopStop.angle"], abs_tol=1e-12):
+        droop = stop_angles(clean["blade.preset"])[0]
+        if not math.isclose(droop, clean["droopStop.angle"], abs_tol=1e-12):
             warnings.append(
                 f"droopStop.angle = {clean['droopStop.angle']!r} rad differs from the {clean['blade.preset']} "
-                f"preset's {preset.droop_stop_angle!r} rad; using the parameter (stops.presetAngles = false)"
+                f"preset's {droop!r} rad; using the parameter (stops.presetAngles = false)"
             )
     if problems:
         raise ValueError("; ".join(problems))
@@ -417,10 +417,9 @@ class BladeCoSim:
         # the library's record of the current point (ImpactSystem.outputs, or the compiled step's,
         # which computes the same), bit-identical to the rows of simulate_drop, then by FMI names
         solver = self.solver
-        x, v, (diss, loss, work) = solver.point()
+        _, _, (diss, loss, work) = solver.point()
         st = solver.contact
-        k = self.run.kernel
-        y = k.outputs() if k is not None and k.current else self.system.outputs(st, x, v, solver.physical_load())
+        y = self.run.point_outputs()
         y["dissipated"], y["impact_loss"], y["external_work"] = float(diss), float(loss), float(work)
         _, droop_contacts, last = self._count
         return fmi_outputs(y, st, droop_contacts, last, self.psi, self.system.config, self.system.flap_stop)

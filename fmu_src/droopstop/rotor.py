@@ -210,11 +210,20 @@ class RotorRun:
         cols = {name: np.array([r[i] for r in rows]) for i, name in enumerate(RotorHistory.COLUMNS)}
         return RotorHistory(cols, list(solver.events), status, message, system.model.blade.length)
 
-    def _row(self):
-        solver, system = self.unit.solver, self.unit.system
-        x, v, (diss, loss, work) = solver.point()
+    def point_outputs(self) -> dict:
+        """The library's record of the current point (:meth:`ImpactSystem.outputs`): the compiled
+        step's, when it took the step that led here, else computed from the state."""
         k = self.kernel
-        y = k.outputs() if k is not None and k.current else system.outputs(solver.contact, x, v, solver.physical_load())
+        if k is not None and k.current:
+            return k.outputs()
+        solver = self.unit.solver
+        x, v = solver._state_xv()
+        return self.unit.system.outputs(solver.contact, x, v, solver.physical_load())
+
+    def _row(self):
+        solver = self.unit.solver
+        _, _, (diss, loss, work) = solver.point()
+        y = self.point_outputs()
         mech = y["mechanical"]
         return (
             solver.t,
@@ -224,7 +233,7 @@ class RotorRun:
             y["hinge_rate"],
             solver.contact,
             self.psi,
-            system.config.omega,
+            self.unit.system.config.omega,
             mech,
             diss,
             loss,
