@@ -224,7 +224,16 @@ class ImpactSystem:
         return replace(ph, key=(status, config), unit_mass=self.scheme.modal)
 
     def _phase_static(self, status: int, config: Config) -> Phase:
-        return self.scheme.phase(self, status, config)
+        scheme = self.scheme
+        if scheme.phase_uses_speed:
+            return scheme.phase(self, status, config)
+        # the same for every rotor speed (only the extended stops change its events): built once
+        # per status and stops, not once per rotor-speed level (a run-up makes 60 of them)
+        key = ("static_phase", status, config.droop, config.flap)
+        ph = self.method_cache.get(key)
+        if ph is None:
+            ph = self.method_cache[key] = scheme.phase(self, status, config)
+        return ph
 
     # ------------------------------------------------------------------ switching
     def transfer(self, src: int, dst: int, x: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

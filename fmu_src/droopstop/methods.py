@@ -183,6 +183,9 @@ class Method:
     refusal = ""
     #: the order in which the method is recommended when another is refused (lower first; 9: never)
     preference = 9
+    #: :meth:`phase` depends on the configuration's rotor speed (else the system builds it once per
+    #: status and extended stops, and adds the centrifugal terms per speed)
+    phase_uses_speed = False
 
     # ------------------------------------------------------------------ phases
     def phase(self, system, status: int, config) -> Phase:  # pragma: no cover - abstract
@@ -356,6 +359,7 @@ class SwapOn(Method):
     energy_guard = True
     preference = 0
     augmentation = 3
+    phase_uses_speed = True  # the stop moment's row u . K(Omega)
 
     def basis(self, system) -> dict:
         """The shared basis and its two mode sets, built once per system (module docstring).
@@ -425,26 +429,38 @@ class SwapOn(Method):
 
     def phase(self, system, status, config):
         m = system.model
-        B = self.basis(system)
         if status == FREE:
-            T, om = B["Tf"], B["omega_f"]
-            c = system.damping.modal_coefficients(Condition.HINGED, om, B["index_f"])
-            zero = np.zeros(m.n_dof)
-            # contacts are exact switches: no 'inside the stop' rule; a contact is located at a
-            # penetration of CONTACT_MARGIN, so that a blade just released (beta = beta_stop to
-            # round-off, rate and acceleration zero) does not touch the stop again at once
-            events = system._events(status, T, zero, config, margin=CONTACT_MARGIN, inside=False)
-            return Phase(FREE, np.eye(len(om)), np.diag(c), np.diag(om**2), T.T @ m.F_g, T, zero, events, True,
-                         None, omega=om, c_diag=c)
+            # the same at every rotor speed: built once per extended stops
+            key = ("swap_on_free", config.droop, config.flap)
+            got = system.method_cache.get(key)
+            if got is None:
+                B = self.basis(system)
+                T, om = B["Tf"], B["omega_f"]
+                c = system.damping.modal_coefficients(Condition.HINGED, om, B["index_f"])
+                zero = np.zeros(m.n_dof)
+                # contacts are exact switches: no 'inside the stop' rule; a contact is located at a
+                # penetration of CONTACT_MARGIN, so that a blade just released (beta = beta_stop to
+                # round-off, rate and acceleration zero) does not touch the stop again at once
+                events = system._events(status, T, zero, config, margin=CONTACT_MARGIN, inside=False)
+                got = system.method_cache[key] = Phase(
+                    FREE, np.eye(len(om)), np.diag(c), np.diag(om**2), T.T @ m.F_g, T, zero, events, True, None,
+                    omega=om, c_diag=c,
+                )
+            return got
         stop = system._stop_angle(status)
-        T, om = B["Ts"], B["omega_s"]
-        o = m.rigid_rotation(stop)
-        c = system.damping.modal_coefficients(CONDITION_OF[status], om, B["index_s"])
-        # no stop spring on the locked hinge: K = T^T K_h T = diag(omega_s^2), f = T^T (F_g - K_h o)
-        f = T.T @ (m.F_g - m.K_h @ o)
+        key = ("swap_on_stop", status)
+        got = system.method_cache.get(key)
+        if got is None:
+            B = self.basis(system)
+            T, om = B["Ts"], B["omega_s"]
+            o = m.rigid_rotation(stop)
+            c = system.damping.modal_coefficients(CONDITION_OF[status], om, B["index_s"])
+            # no stop spring on the locked hinge: K = T^T K_h T = diag(omega_s^2), f = T^T (F_g - K_h o)
+            f = T.T @ (m.F_g - m.K_h @ o)
+            got = system.method_cache[key] = (T, om, o, c, f, B["u"])
+        T, om, o, c, f, u = got
         # the stop moment on the blade (positive nose-up), lambda = u . (K(Omega) w - F_g - F):
         # w = o + T x, F the physical load held over the step
-        u = B["u"]
         K = m.K_h if config.omega == 0 else m.K_h + config.omega * config.omega * m.K_G
         row, off = (u @ K) @ T, float(u @ (K @ o - m.F_g))
         reaction = (row, off, -u)

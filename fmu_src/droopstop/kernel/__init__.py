@@ -303,7 +303,8 @@ class KernelStep:
     # ------------------------------------------------------------------ the step
     def step(self, t_end: float, inp) -> bool:
         """Take the communication step to ``t_end`` [s] with inputs ``inp`` (RotorInputs) if it is
-        event-free and needs no reconfiguration; False (nothing changed) otherwise."""
+        event-free and keeps the stops (a new rotor-speed level is applied here); False (nothing
+        changed) otherwise."""
         run, solver, system = self.run, self.solver, self.system
         if solver.status_flag != _RUNNING or solver.loads.active or solver._work_end is not None:
             return False
@@ -311,8 +312,10 @@ class KernelStep:
         droop, flap = run.schedule.next(system.config, omega / run.nominal_speed)
         q = run.resolution * run.nominal_speed
         omega_q = omega if q == 0 else round(omega / q) * q
-        if _Config(omega_q, droop, flap) != system.config:
-            return False  # the reference reconfigures (new operators, a retracting stop)
+        config = _Config(omega_q, droop, flap)
+        old = system.config
+        if config != old and (droop != old.droop or flap != old.flap):
+            return False  # the reference retracts or extends the stop (a release, an event)
         rest = omega * omega - omega_q * omega_q
         has_load = self.aero is not None or rest != 0
         if not has_load and solver.f_held is not None:
@@ -327,13 +330,36 @@ class KernelStep:
         if abs(h - prev) <= 1e-9 * h:
             h = prev
         contact = solver.contact
-        key = system.phases[contact].key
         if n0 <= 1 or (solver.work_limit is not None and n0 > solver.work_limit):
             return False
-        if n0 <= _FAST_STEPS and not (h == prev or (key, h, n0) in solver._fast):
+        if h != prev and (config != old or n0 > _FAST_STEPS or (system.phases[contact].key, h, n0) not in solver._fast):
             return False  # a one-off step (the reference builds no operators for it either)
-        if n0 > _FAST_STEPS and h != prev:
-            return False
+        if self.aero is not None:
+            vz = np.asarray(inp.vz, float)
+            if vz.shape not in ((), (self.aero.n_stations,)):
+                return False  # the reference path reports it
+            self._vz[: self.aero.n_stations] = vz
+        if config == old:
+            return self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
+        # a new rotor-speed level with the same stops: the reference's own reconfiguration (the
+        # centrifugal potential's change booked as external work, the acceleration recomputed),
+        # then the step on the new level's plan; all undone when the step is declined
+        cp = solver.checkpoint()
+        done = False
+        try:
+            with single():
+                solver.set_config(config)
+            done = system.config == config and self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
+        finally:
+            if not done:
+                solver.rollback(cp)
+        return done
+
+    def _take(self, t0, t_end, n0, h, omega, rest, has_load, inp) -> bool:
+        """The blocks of the step in the current configuration (see :meth:`step`)."""
+        run, solver, system = self.run, self.solver, self.system
+        contact = solver.contact
+        key = system.phases[contact].key
         # blocks of at most BLOCK internal steps (the stacked operators' powers), as equal as can be
         parts = -(-n0 // _BLOCK)
         m = -(-n0 // parts)
@@ -349,11 +375,6 @@ class KernelStep:
         theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
         iv = self._in
         iv[0], iv[1], iv[2], iv[3], iv[4], iv[5], iv[6] = omega, rest, cps, sps, float(wind[0]), float(wind[1]), theta0
-        if self.aero is not None:
-            vz = np.asarray(inp.vz, float)
-            if vz.shape not in ((), (self.aero.n_stations,)):
-                return False  # the reference path reports it
-            self._vz[: self.aero.n_stations] = vz
         z0 = solver.z
         if z0 is self._z_out:
             z0_addr = self._z_addr  # the state the last kernel step wrote
