@@ -45,7 +45,7 @@ __all__ = ["load", "status", "KernelStep", "SOURCE", "library_name", "compile_to
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 3
+VERSION = 5
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -56,8 +56,8 @@ _I = ctypes.POINTER(ctypes.c_int)
 
 class _Plan(ctypes.Structure):
     _fields_ = (
-        [(k, ctypes.c_int) for k in ("n", "N", "ns", "m", "n_ev", "n_u", "r", "nl", "ng")]
-        + [(k, ctypes.c_int) for k in ("has_load", "eval_load", "has_aero", "has_minv", "stop_kind")]
+        [(k, ctypes.c_int) for k in ("n", "N", "ns", "n_ev", "n_lt", "nl", "ng")]
+        + [(k, ctypes.c_int) for k in ("has_load", "has_aero", "has_minv", "stop_kind")]
         + [("h", ctypes.c_double)]
         + [(k, _D) for k in ("fc", "C", "K", "Minv", "T", "o", "KGT", "KGo", "ST", "S1T", "S1o", "STdr")]
         + [(k, _D) for k in ("radii", "twist_shape")]
@@ -65,9 +65,11 @@ class _Plan(ctypes.Structure):
             (k, ctypes.c_double)
             for k in ("q_factor", "twist", "lift_slope", "cd0", "drag_rise", "sin_stall", "sin_hi", "plate_normal")
         ]
-        + [(k, _D) for k in ("W", "w", "H")]
+        + [(k, _D) for k in ("A", "c", "B", "Lt", "W", "w", "H")]
+        + [(k, ctypes.c_int) for k in ("m", "r", "n_u")]
+        + [(k, _D) for k in ("E", "eoff")]
         + [(k, _I) for k in ("falling", "inside", "loaded")]
-        + [("lrow", _D), ("R", _D), ("n_r", ctypes.c_int), ("L", _D), ("off", _D)]
+        + [("lrow", _D), ("L", _D), ("off", _D)]
         + [(k, ctypes.c_double) for k in ("oKo", "stop_angle", "K_beta")]
         + [("reaction_load", _D)]
     )
@@ -127,7 +129,7 @@ def _open(path: Path):
         raise OSError(f"{path} is kernel version {lib.ds_kernel_version()}, not {VERSION}")
     lib.ds_step.restype = ctypes.c_int
     # addresses as plain integers: converting arrays to ctypes pointers costs more than the step
-    lib.ds_step.argtypes = [ctypes.c_void_p] * 9
+    lib.ds_step.argtypes = [ctypes.c_void_p] * 9 + [ctypes.c_int]
     return lib
 
 
@@ -192,6 +194,7 @@ class KernelStep:
         self._addr = [ctypes.addressof(self._in)] + [a.ctypes.data for a in (self._vz, self._f, self._out, self._books)]
         self._call = lib.ds_step
         self._plans = {}
+        self._statics = {}  # (status, coordinates, has_load) -> speed-independent plan arrays
         self.n_steps = 0  # communication steps taken by the kernel
         self.n_reference = 0  # steps the kernel declined (an event may be inside)
         self._z_out = None
@@ -213,74 +216,81 @@ class KernelStep:
         return cls(lib, run)
 
     # ------------------------------------------------------------------ plans
-    def _plan(self, contact: int, h: float, m: int, has_load: bool, first: bool = True):
+    def _static(self, ph, has_load: bool) -> dict:
+        """The arrays of a plan that depend on the phase's coordinates only (w = o + T x), not on the
+        rotor speed: built once per status, not once per rotor-speed level."""
+        key = (ph.status, id(ph.T), id(ph.o), has_load)
+        got = self._statics.get(key)
+        if got is not None:
+            return got
+        N = self.model.n_dof
+        got = {"_refs": (ph.T, ph.o), "T": _c(ph.T), "o": _c(ph.o)}
+        if has_load:
+            KG = self.model.K_G
+            got["KGT"], got["KGo"] = _c(KG @ ph.T), _c(KG @ ph.o)
+            aero = self.aero
+            if aero is not None:
+                got["ST"], got["S1T"] = _c(aero.S @ ph.T), _c(aero.S1 @ ph.T)
+                got["S1o"], got["STdr"] = _c(aero.S1 @ ph.o), _c(aero.ST_dr)
+                got["radii"], got["tw"] = _c(aero.radii), _c(aero.twist_shape)
+        got["falling"] = _c([int(ev.falling) for ev in ph.events] or [0], np.intc)
+        got["inside"] = _c([int(ev.inside) for ev in ph.events] or [0], np.intc)
+        got["loaded"] = _c([int(ev.load_row is not None) for ev in ph.events] or [0], np.intc)
+        rows = [ev.load_row if ev.load_row is not None else np.zeros(N) for ev in ph.events] or [np.zeros(N)]
+        got["lrow"] = _c(np.vstack(rows))
+        self._statics[key] = got
+        return got
+
+    def _plan(self, contact: int, h: float, has_load: bool):
+        """The plan (ds_plan) of steps of size h in ``contact``: the phase, its one-step operator
+        (NewmarkSolver._operator, shared with the reference), events, output operators."""
+        from ..solvers.newmark import _damping_root
+
         solver, system = self.solver, self.system
         ph = system.phases[contact]
-        key = (ph.key, h, m, has_load, first)
-        plan = self._plans.get(key)
-        if plan is not None:
-            return plan
+        key = (ph.key, h, has_load)
         shared = getattr(solver, "shared", None)
         if shared is not None:
             plan = shared.get("plans", key)
             if plan is not None:
                 self._plans[key] = plan
                 return plan
-        op = solver._block_ops(contact, h, m)
-        W, w, n_ev, n_u = op[:4]
         n, N = ph.n, self.model.n_dof
-        keep = {}
-        # the damping rows u = U z0 + Uh g + u0 of the block, reduced: [U Uh u0] = O R (QR), so
-        # u . u = |R p|^2 with p = [z0, g, 1] (at most 4n + 1 rows instead of m rank(C); as well
-        # conditioned as u, unlike the normal form p^T (U^T U) p, which lost 1e-9 of swap_off's books)
-        re = 2 * (m + 1) * n_ev
-        Ua = [W[re : re + n_u], np.zeros((n_u, n)), w[re : re + n_u, None]]
-        if has_load:
-            Ua[1] = solver._held_rows(op, contact, h, m)[re : re + n_u]
-        Ua = np.hstack(Ua)
-        R = np.linalg.qr(Ua, mode="r") if len(Ua) > Ua.shape[1] else Ua
-        W = np.vstack([W[:re], W[re + n_u :]])
-        w = np.concatenate([w[:re], w[re + n_u :]])
+        st = self._static(ph, has_load)
+        keep = dict(st)
 
         def arr(name, a, dtype=float):
             keep[name] = _c(a, dtype)
             return keep[name]
 
         p = _Plan()
-        p.n, p.N, p.m, p.n_ev, p.n_u, p.r, p.h = n, N, m, n_ev, 0, W.shape[0], h
-        p.R, p.n_r = _ptr(arr("R", R)), len(R)
+        A, B, c = solver._operator(contact, h)
+        Lt = _damping_root(ph, h)
+        p.n, p.N, p.n_ev, p.n_lt, p.h = n, N, len(ph.events), len(Lt), h
+        p.A, p.c, p.B, p.Lt = _ptr(arr("A", A)), _ptr(arr("c", c)), _ptr(arr("B", B)), _ptr(arr("Lt", Lt))
+        p.E = _ptr(arr("E", [ev.row for ev in ph.events] or np.zeros((1, n))))
+        p.eoff = _ptr(arr("eoff", [ev.off for ev in ph.events] or [0.0]))
         p.fc, p.C, p.K = _ptr(arr("fc", ph.f)), _ptr(arr("C", ph.C)), _ptr(arr("K", ph.K))
         p.has_minv = int(not (ph.diagonal or ph.unit_mass))
         if p.has_minv:
             p.Minv = _ptr(arr("Minv", np.linalg.inv(ph.M)))
-        p.T, p.o = _ptr(arr("T", ph.T)), _ptr(arr("o", ph.o))
-        p.W, p.w = _ptr(arr("W", W)), _ptr(arr("w", w))
-        p.has_load, p.eval_load = int(has_load), int(first)
+        p.T, p.o = _ptr(st["T"]), _ptr(st["o"])
+        p.has_load = int(has_load)
         if has_load:
-            Hr = solver._held_rows(op, contact, h, m)
-            p.H = _ptr(arr("H", np.vstack([Hr[:re], Hr[re + n_u :]])))
-            KG = self.model.K_G
-            p.KGT, p.KGo = _ptr(arr("KGT", KG @ ph.T)), _ptr(arr("KGo", KG @ ph.o))
+            p.KGT, p.KGo = _ptr(st["KGT"]), _ptr(st["KGo"])
         aero = self.aero
         p.has_aero = int(aero is not None and has_load)
         if p.has_aero:
             af = aero.airfoil
             p.ns = aero.n_stations
-            p.ST, p.S1T = _ptr(arr("ST", aero.S @ ph.T)), _ptr(arr("S1T", aero.S1 @ ph.T))
-            p.S1o, p.STdr = _ptr(arr("S1o", aero.S1 @ ph.o)), _ptr(arr("STdr", aero.ST_dr))
-            p.radii, p.twist_shape = _ptr(arr("radii", aero.radii)), _ptr(arr("tw", aero.twist_shape))
+            p.ST, p.S1T, p.S1o, p.STdr = _ptr(st["ST"]), _ptr(st["S1T"]), _ptr(st["S1o"]), _ptr(st["STdr"])
+            p.radii, p.twist_shape = _ptr(st["radii"]), _ptr(st["tw"])
             p.q_factor, p.twist = aero.q_factor, aero.twist
             p.lift_slope, p.cd0, p.drag_rise = af.lift_slope, af.cd0, af.drag_rise
             p.sin_stall, p.sin_hi = af.sin_stall, math.sin(af.stall_angle + af.stall_width)
             p.plate_normal = af.plate_normal
-        falling = [int(ev.falling) for ev in ph.events]
-        inside = [int(ev.inside) for ev in ph.events]
-        loaded = [int(ev.load_row is not None) for ev in ph.events]
-        p.falling = arr("falling", falling or [0], np.intc).ctypes.data_as(_I)
-        p.inside = arr("inside", inside or [0], np.intc).ctypes.data_as(_I)
-        p.loaded = arr("loaded", loaded or [0], np.intc).ctypes.data_as(_I)
-        rows = [ev.load_row if ev.load_row is not None else np.zeros(N) for ev in ph.events] or [np.zeros(N)]
-        p.lrow = _ptr(arr("lrow", np.vstack(rows)))
+        p.falling, p.inside, p.loaded = (st[k].ctypes.data_as(_I) for k in ("falling", "inside", "loaded"))
+        p.lrow = _ptr(st["lrow"])
         ops = system._output_ops(contact)
         p.nl, p.ng = ops["nl"], ops["ng"]
         p.L, p.off = _ptr(arr("L", ops["L"])), _ptr(arr("off", ops["off"]))
@@ -291,13 +301,38 @@ class KernelStep:
         p.K_beta = self.model.K_beta
         if ops["reaction_load"] is not None:
             p.reaction_load = _ptr(arr("reaction_load", ops["reaction_load"]))
-        work = np.zeros(W.shape[0] + 5 * n + N + max(6 * p.ns, 4 * n + 1))
+        work = np.zeros(11 * n + N + 6 * p.ns + 3 * max(1, p.n_ev))
         plan = (ctypes.addressof(p), (p, keep, work), work.ctypes.data, 3 * n)
         if len(self._plans) > 64:
             self._plans.pop(next(iter(self._plans)))
         self._plans[key] = plan
         if shared is not None:
             shared.put("plans", key, plan)
+        return plan
+
+    def _stacked(self, base, contact: int, h: float, has_load: bool, m: int):
+        """The plan of ``base`` with the stacked operator of m steps (NewmarkSolver._block_ops and
+        _held_rows: the reference's own rows, shared with it)."""
+        solver = self.solver
+        key = (self.system.phases[contact].key, h, has_load, m)
+        shared = getattr(solver, "shared", None)
+        plan = None if shared is None else shared.get("plans", key)
+        if plan is None:
+            op = solver._block_ops(contact, h, m)
+            W, w, _, n_u = op[:4]
+            keep = dict(base[1][1], W=_c(W), w=_c(w))
+            p = _Plan.from_buffer_copy(base[1][0])
+            p.W, p.w, p.m, p.r, p.n_u = _ptr(keep["W"]), _ptr(keep["w"]), m, len(W), n_u
+            if has_load:
+                keep["H"] = _c(solver._held_rows(op, contact, h, m))
+                p.H = _ptr(keep["H"])
+            work = np.zeros(len(base[1][2]) + len(W))
+            plan = (ctypes.addressof(p), (p, keep, work), work.ctypes.data, base[3])
+            if shared is not None:
+                shared.put("plans", key, plan)
+        if len(self._plans) > 64:
+            self._plans.pop(next(iter(self._plans)))
+        self._plans[key] = plan
         return plan
 
     # ------------------------------------------------------------------ the step
@@ -356,20 +391,24 @@ class KernelStep:
         return done
 
     def _take(self, t0, t_end, n0, h, omega, rest, has_load, inp) -> bool:
-        """The blocks of the step in the current configuration (see :meth:`step`)."""
+        """The n0 internal steps of size h in the current configuration (see :meth:`step`)."""
         run, solver, system = self.run, self.solver, self.system
         contact = solver.contact
         key = system.phases[contact].key
-        # blocks of at most BLOCK internal steps (the stacked operators' powers), as equal as can be
-        parts = -(-n0 // _BLOCK)
-        m = -(-n0 // parts)
-        blocks = [m] * (n0 // m) + ([n0 % m] if n0 % m else [])
+        # a parked rotor (drops; Omega_q = 0) keeps its configuration: the m steps in one product of
+        # the reference's stacked operator.  A turning one changes it every few dozen steps (a new
+        # rotor-speed level), where building that operator costs more than it saves: the steps one
+        # by one.  Decided by the configuration alone, so that a run's numbers never depend on what
+        # an earlier run or a restored state left in a cache.
+        stacked = system.config.omega == 0 and n0 <= _BLOCK
         plans = self._plans
-        first = plans.get((key, h, blocks[0], has_load, True))
-        if first is None:
+        plan = plans.get((key, h, has_load, n0) if stacked else (key, h, has_load))
+        if plan is None:
             with single():  # the plan's operators: small matrices (droopstop.threads)
-                first = self._plan(contact, h, blocks[0], has_load)
-        p_addr, _keep, work, size = first
+                plan = plans.get((key, h, has_load)) or self._plan(contact, h, has_load)
+                if stacked:
+                    plan = self._stacked(plan, contact, h, has_load, n0)
+        p_addr, _keep, work, size = plan
         cps, sps = math.cos(run.psi), math.sin(run.psi)
         pitch, wind = inp.pitch, inp.wind
         theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
@@ -384,33 +423,18 @@ class KernelStep:
             z0_addr = z0.ctypes.data
         z1, z1_addr = self._new_state(size)
         a_in, a_vz, a_f, a_out, a_books = self._addr
-        if not self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, a_f, a_out, a_books, work):
+        if not self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, a_f, a_out, a_books, work, n0):
             self.n_reference += 1
             return False
-        diss, work_ext = self._books[0], self._books[1]
-        for mb in blocks[1:]:
-            # the same held load (in self._f) over the next block, from the state the last one reached
-            plan = plans.get((key, h, mb, has_load, False))
-            if plan is None:
-                with single():
-                    plan = self._plan(contact, h, mb, has_load, False)
-            self._slab_used += size
-            z2, z2_addr = self._new_state(size)
-            if not self._call(plan[0], z1_addr, a_in, a_vz, z2_addr, a_f, a_out, a_books, plan[2]):
-                self.n_reference += 1
-                return False
-            z1, z1_addr = z2, z2_addr
-            diss += self._books[0]
-            work_ext += self._books[1]
         self._slab_used += size
         self._z_addr = z1_addr
         solver._h_last = h
         solver.z = z1
         solver.t = t_end
-        solver.dissipated += float(diss)
+        solver.dissipated += float(self._books[0])
         solver.n_steps += n0
         if has_load:
-            solver.external_work += float(work_ext)
+            solver.external_work += float(self._books[1])
             solver.f_held = self._f.copy()
             solver._held_gen = {}
         run.psi += omega * (t_end - t0)

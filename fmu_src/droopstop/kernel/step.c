@@ -7,29 +7,33 @@
  *   held load (when the plan has one)   f = -(Omega^2 - Omega_q^2) K_G w + S_dr^T F_z'(w, w')
  *       F_z' = 1/2 rho c U^2 (C_L cos phi + C_D sin phi)         (droopstop.aero.BladeAero.load)
  *       g = T^T f,   a0 = M^-1 (f_c + g - C v - K x)             (the acceleration of the new load)
- *   block of m internal steps           y = W z0 + w + H g       (NewmarkSolver._block_ops)
- *       per event: the gaps and rates after every step, scanned as droopstop.events.first_hit
- *       (sign change, inside-the-stop rule, cubic Hermite dip) -> 0 when an event may be inside
- *       dissipation u . u, the state z1, external work g . (x1 - x0)
- *   outputs of z1                       L [x1, v1] + off and the quadratic forms (ImpactSystem.outputs)
+ *   m internal Newmark steps            z_k = A z_{k-1} + c + B g   (NewmarkSolver._operator)
+ *       per event: its gap E x_k + off + load_row . f and rate E v_k after every step, scanned as
+ *       droopstop.events.first_hit (sign change, inside-the-stop rule, cubic Hermite dip); any
+ *       possible event -> 0
+ *       dissipation sum_k |Lt (v_{k-1} + v_k) / 2|^2 (Lt = sqrt(h) L^T, C = L L^T), external work
+ *       g . (x_m - x_0)
+ *   outputs of z_m                      L [x, v] + off and the quadratic forms (ImpactSystem.outputs)
  *
- * Returns 1 and writes z1, f, out when the step is event-free and finite; returns 0 and writes
- * nothing the caller keeps when it is not (the caller then takes the reference path from the
- * unchanged state).  Plain C99, no Python headers: loaded with ctypes (droopstop.kernel).
+ * The steps are taken one by one: the plan is the one-step operator of (phase, h), which a new
+ * rotor-speed level rebuilds in microseconds, where the reference's stacked m-step operator
+ * (powers of A) costs a fraction of a millisecond per level even compiled.
+ *
+ * Returns 1 and writes z1, f, out, books when the step is event-free and finite; returns 0 and
+ * writes nothing the caller keeps when it is not (the caller then takes the reference path from
+ * the unchanged state).  Plain C99, no Python headers: loaded with ctypes (droopstop.kernel).
  * The arithmetic is the reference's, in another order: results agree to round-off, amplified by
  * the impacts as any other change of order is (tests/test_kernel.py measures it).
  */
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 3
+#define DS_KERNEL_VERSION 5
 
 typedef struct {
     /* sizes */
-    int n, N, ns, m, n_ev, n_u, r, nl, ng;
+    int n, N, ns, n_ev, n_lt, nl, ng;
     int has_load;  /* a held load acts (aerodynamics and/or the rest of K_G) */
-    int eval_load; /* 1: evaluate it from the state (and the acceleration); 0: it is given in f
-                      (a later block of the same communication step: the load is held) */
     int has_aero;
     int has_minv;  /* M is not the identity: a0 = Minv rhs */
     int stop_kind; /* 0 no stop (free), 1 penalty spring, 2 reaction from the equations */
@@ -51,16 +55,23 @@ typedef struct {
     const double *STdr; /* N x ns */
     const double *radii, *twist_shape; /* ns */
     double q_factor, twist, lift_slope, cd0, drag_rise, sin_stall, sin_hi, plate_normal;
-    /* block */
+    /* one Newmark step of size h: z1 = A z0 + c + B g */
+    const double *A;    /* 3n x 3n */
+    const double *c;    /* 3n */
+    const double *B;    /* 3n x n */
+    const double *Lt;   /* n_lt x n: sqrt(h) L^T, C = L L^T (the damping roots) */
+    /* or the stacked operator of m steps (NewmarkSolver._block_ops and _held_rows): y = W z0 + w + H g
+     * stacks per event its gaps then its rates at the states 0..m (2 (m + 1) n_ev rows), the
+     * damping roots of every step (n_u rows), then z_m (3n rows); W NULL: the steps one by one */
     const double *W;    /* r x 3n */
     const double *w;    /* r */
-    const double *H;    /* r x n (held rows) or NULL */
+    const double *H;    /* r x n */
+    int m, r, n_u;
+    /* events */
+    const double *E;    /* n_ev x n: gap rows */
+    const double *eoff; /* n_ev: gap offsets */
     const int *falling, *inside, *loaded; /* n_ev */
     const double *lrow; /* n_ev x N: the load rows of loaded gaps */
-    const double *R;    /* n_r x (4n + 1): the damping rows u = U z0 + Uh g + u0 of the block reduced
-                           by a QR factorisation, [U Uh u0] = O R, so u . u = |R p|^2 with p = [z0, g, 1]
-                           (as well conditioned as u itself: O is orthogonal), or NULL */
-    int n_r;
     /* outputs */
     const double *L;    /* (nl + 2n) x 2n */
     const double *off;  /* nl */
@@ -120,26 +131,20 @@ static int hermite_dip(double g0, double g1, double d0, double d1, int falling)
     return 0;
 }
 
-/* droopstop.events.first_hit over the m steps: 1 when one of them may hold the event */
-static int may_hit(const double *G, const double *D, double lo, int m, double h, int falling, int inside)
+/* droopstop.events.first_hit for one step, gap and rate gp, dp before and g, d after it:
+ * 1 when the step may hold the event */
+static int may_hit(double gp, double dp, double g, double d, double h, int falling, int inside)
 {
-    double gp = G[0] + lo, dp = D[0];
-    for (int i = 1; i <= m; i++) {
-        double g = G[i] + lo, d = D[i];
-        int ht, dip;
-        if (falling) {
-            ht = (gp > 0 && 0 >= g) || (inside && gp <= 0 && ((g <= 0 && d <= 0) || dp <= 0));
-            dip = !ht && gp > 0 && g > 0 && dp < 0 && 0 < d;
-        } else {
-            ht = gp <= 0 && 0 < g;
-            dip = !ht && gp <= 0 && g <= 0 && dp > 0 && 0 > d;
-        }
-        if (dip) ht = hermite_dip(gp, g, dp * h, d * h, falling);
-        if (ht) return 1;
-        gp = g;
-        dp = d;
+    int ht, dip;
+    if (falling) {
+        ht = (gp > 0 && 0 >= g) || (inside && gp <= 0 && ((g <= 0 && d <= 0) || dp <= 0));
+        dip = !ht && gp > 0 && g > 0 && dp < 0 && 0 < d;
+    } else {
+        ht = gp <= 0 && 0 < g;
+        dip = !ht && gp <= 0 && g <= 0 && dp > 0 && 0 > d;
     }
-    return 0;
+    if (dip) ht = hermite_dip(gp, g, dp * h, d * h, falling);
+    return ht;
 }
 
 /* the held load f (N) and its generalised g (n) at the state x, v (droopstop.rotor.RotorRun.configure) */
@@ -199,67 +204,90 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
     }
 }
 
-/* One event-free communication step (see the file's comment).
+/* One event-free communication step of m internal steps (see the file's comment).
  *   z0 (3n) the state, in (7): Omega, Omega^2 - Omega_q^2, cos psi, sin psi, V_x, V_y, theta_0 at psi;
- *   vz (ns) the airwake; work: at least r + 5n + N + max(6 ns, 4n + 1) doubles.
- *   Writes z1 (3n), f (N, the held load when has_load and eval_load; read when not eval_load),
- *   out (7 + ng): hinge angle, tip deflection,
+ *   vz (ns) the airwake; work: at least 11 n + N + 6 ns + 3 n_ev (+ r with a stacked operator) doubles.
+ *   Writes z1 (3n), f (N, the held load when has_load), out (7 + ng): hinge angle, tip deflection,
  *   tip velocity, hinge rate, stop moment, mechanical energy, root moment, strains; books (2): the
  *   dissipation and the external work of the step. */
 int ds_step(const ds_plan *p, const double *z0, const double *in, const double *vz, double *z1, double *f,
-            double *out, double *books, double *work)
+            double *out, double *books, double *work, int m)
 {
-    const int n = p->n, N = p->N, r = p->r, m = p->m;
-    double *y = work, *zs = work + r, *g = zs + 3 * n, *fl = g + n, *rhs = fl + N, *wns = rhs + n;
-    memcpy(zs, z0, sizeof(double) * 3 * n);
+    const int n = p->n, N = p->N, s = 3 * n, n_ev = p->n_ev;
+    double *za = work, *zb = za + s, *g = zb + s, *rhs = g + n, *bg = rhs + n, *fl = bg + s, *wns = fl + N;
+    double *gp = wns + 6 * p->ns, *dp = gp + n_ev, *lo = dp + n_ev, *y = lo + n_ev;
+    if (m < 1) return 0;
+    memcpy(za, z0, sizeof(double) * s);
     const double *x0 = z0, *v0 = z0 + n;
-    if (p->has_load && p->eval_load) {
+    for (int i = 0; i < n; i++) g[i] = 0.0;
+    if (p->has_load) {
         held_load(p, x0, v0, in, vz, fl, g, wns);
         for (int k = 0; k < N; k++)
             if (!isfinite(fl[k])) return 0;
         /* the acceleration of the new load: M^-1 (f_c - C v - K x + g) */
         for (int i = 0; i < n; i++)
             rhs[i] = p->fc[i] - dot(p->C + (long)i * n, v0, n) - dot(p->K + (long)i * n, x0, n) + g[i];
-        for (int i = 0; i < n; i++) zs[2 * n + i] = p->has_minv ? dot(p->Minv + (long)i * n, rhs, n) : rhs[i];
-    } else if (p->has_load) {
-        memcpy(fl, f, sizeof(double) * N);
-        for (int j = 0; j < n; j++) {
-            double s = 0.0;
-            for (int k = 0; k < N; k++) s += p->T[(long)k * n + j] * fl[k];
-            g[j] = s;
-        }
+        for (int i = 0; i < n; i++) za[2 * n + i] = p->has_minv ? dot(p->Minv + (long)i * n, rhs, n) : rhs[i];
     }
-    for (int i = 0; i < r; i++) {
-        double s = dot(p->W + (long)i * 3 * n, zs, 3 * n) + p->w[i];
-        if (p->H) s += dot(p->H + (long)i * n, g, n);
-        y[i] = s;
-    }
-    const int re = 2 * (m + 1) * p->n_ev;
-    for (int i = 0; i < re; i++)
-        if (!isfinite(y[i])) return 0;
-    for (int e = 0; e < p->n_ev; e++) {
-        double lo = (p->loaded[e] && p->has_load) ? dot(p->lrow + (long)e * N, fl, N) : 0.0;
-        const double *G = y + 2 * (m + 1) * e, *D = G + (m + 1);
-        if (may_hit(G, D, lo, m, p->h, p->falling[e], p->inside[e])) return 0;
+    /* the constant part of every step: c + B g */
+    for (int i = 0; i < s; i++) bg[i] = p->has_load ? p->c[i] + dot(p->B + (long)i * n, g, n) : p->c[i];
+    for (int e = 0; e < n_ev; e++) {
+        lo[e] = (p->loaded[e] && p->has_load) ? dot(p->lrow + (long)e * N, fl, N) : 0.0;
+        gp[e] = dot(p->E + (long)e * n, za, n) + p->eoff[e] + lo[e];
+        dp[e] = dot(p->E + (long)e * n, za + n, n);
     }
     double diss = 0.0;
-    if (p->R) {
-        /* p = [z0 (with the new acceleration), g, 1]: n_r <= 4n + 1 rows instead of m x rank(C) */
-        const int nq = 4 * n + 1;
-        double *pv = wns; /* the aerodynamic scratch is free now (the caller sizes it for 4n + 1 too) */
-        for (int i = 0; i < 3 * n; i++) pv[i] = zs[i];
-        for (int i = 0; i < n; i++) pv[3 * n + i] = p->has_load ? g[i] : 0.0;
-        pv[4 * n] = 1.0;
-        for (int i = 0; i < p->n_r; i++) {
-            double u = dot(p->R + (long)i * nq, pv, nq);
-            diss += u * u;
+    double *zn;
+    if (p->W) {
+        if (m != p->m) return 0;
+        const int re = 2 * (m + 1) * n_ev;
+        for (int i = 0; i < p->r; i++) {
+            double t = dot(p->W + (long)i * s, za, s) + p->w[i];
+            if (p->has_load) t += dot(p->H + (long)i * n, g, n);
+            y[i] = t;
         }
-    } else {
+        for (int i = 0; i < re; i++)
+            if (!isfinite(y[i])) return 0;
+        for (int e = 0; e < n_ev; e++) {
+            const double *G = y + 2 * (m + 1) * e, *D = G + (m + 1);
+            double ga = G[0] + lo[e], da = D[0];
+            for (int k = 1; k <= m; k++) {
+                double ge = G[k] + lo[e], de = D[k];
+                if (may_hit(ga, da, ge, de, p->h, p->falling[e], p->inside[e])) return 0;
+                ga = ge;
+                da = de;
+            }
+        }
         for (int i = 0; i < p->n_u; i++) diss += y[re + i] * y[re + i];
+        zn = y + re + p->n_u;
+        for (int i = 0; i < s; i++)
+            if (!isfinite(zn[i])) return 0;
+    } else {
+        double *zc = za;
+        zn = zb;
+        for (int k = 1; k <= m; k++) {
+            for (int i = 0; i < s; i++) zn[i] = dot(p->A + (long)i * s, zc, s) + bg[i];
+            for (int i = 0; i < s; i++)
+                if (!isfinite(zn[i])) return 0;
+            for (int e = 0; e < n_ev; e++) {
+                double ge = dot(p->E + (long)e * n, zn, n) + p->eoff[e] + lo[e];
+                double de = dot(p->E + (long)e * n, zn + n, n);
+                if (may_hit(gp[e], dp[e], ge, de, p->h, p->falling[e], p->inside[e])) return 0;
+                gp[e] = ge;
+                dp[e] = de;
+            }
+            for (int q = 0; q < p->n_lt; q++) {
+                const double *Lq = p->Lt + (long)q * n;
+                double u = 0.0;
+                for (int i = 0; i < n; i++) u += Lq[i] * (0.5 * (zc[n + i] + zn[n + i]));
+                diss += u * u;
+            }
+            double *t = zc;
+            zc = zn;
+            zn = t;
+        }
+        zn = zc; /* the last state */
     }
-    const double *zn = y + re + p->n_u;
-    for (int i = 0; i < 3 * n; i++)
-        if (!isfinite(zn[i])) return 0;
     if (!isfinite(diss)) return 0;
     double work_ext = 0.0;
     if (p->has_load)
@@ -290,7 +318,7 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     out[5] = kinetic + elastic + st + gravity;
     out[6] = cols[2 + ng];
     for (int k = 0; k < ng; k++) out[7 + k] = cols[2 + k];
-    memcpy(z1, zn, sizeof(double) * 3 * n);
+    memcpy(z1, zn, sizeof(double) * s);
     if (p->has_load) memcpy(f, fl, sizeof(double) * N);
     books[0] = diss;
     books[1] = work_ext;
