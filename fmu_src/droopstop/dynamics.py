@@ -41,6 +41,7 @@ __all__ = [
     "mechanical",
 ]
 
+
 def mechanical(kinetic, elastic, stop, gravity):
     """The mechanical energy [J]: the one place its four terms are summed (floats or arrays)."""
     return kinetic + elastic + stop + gravity
@@ -220,7 +221,17 @@ class ImpactSystem:
             # phase, f -= Omega^2 T^T K_G o (the tension acting on the rigid rotation to the stop)
             G, g = self._rotation(status, ph.T, ph.o)
             w2 = config.omega * config.omega
-            ph = replace(ph, K=ph.K + w2 * G, f=ph.f - w2 * g, diagonal=False, omega=None, c_diag=None, _Minv=None)
+            return replace(
+                ph,
+                K=ph.K + w2 * G,
+                f=ph.f - w2 * g,
+                diagonal=False,
+                omega=None,
+                c_diag=None,
+                _Minv=None,
+                key=(status, config),
+                unit_mass=self.scheme.modal,
+            )
         return replace(ph, key=(status, config), unit_mass=self.scheme.modal)
 
     def _phase_static(self, status: int, config: Config) -> Phase:
@@ -310,20 +321,34 @@ class ImpactSystem:
             m = self.model
             T, o, n = ph.T, ph.o, ph.n
             ng = len(self.gauges)
+            # the rows that do not depend on the rotor speed, once per coordinates (a run-up makes a
+            # new configuration at every rotor-speed level)
+            skey = ("output_rows", ph.status, id(T), id(o))
+            st = self.method_cache.get(skey)
+            if st is None:
+                st = self.method_cache[skey] = {
+                    "refs": (T, o),
+                    "x": [m.e_beta @ T, m.tip_row @ T, self.strain_rows @ T, self.root_row @ T],
+                    "FgT": T.T @ m.F_g,
+                    "v": np.vstack([m.e_beta @ T, m.tip_row @ T]),
+                    "MT": T.T @ m.M @ T,
+                    "off": [[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [self.root_row @ o, 0.0, m.F_g @ o]],
+                }
             # the potential of the elastic forces: strain energy and, rotating, the centrifugal one
             Kp = m.K_rot(Condition.HINGED, self.config.omega)
-            on_x = np.vstack(
-                [m.e_beta @ T, m.tip_row @ T, self.strain_rows @ T, self.root_row @ T, T.T @ (Kp @ o), T.T @ m.F_g]
-            )
-            on_v = np.vstack([m.e_beta @ T, m.tip_row @ T])
-            Z = np.zeros
-            blocks = [[on_x, Z((len(on_x), n))], [Z((2, n)), on_v]]
-            off = [[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [self.root_row @ o, 0.0, m.F_g @ o, 0.0, 0.0]]
-            if ph.reaction is not None:
-                blocks.append([ph.reaction[0][None, :], Z((1, n))])
+            on_x = np.vstack(st["x"] + [T.T @ (Kp @ o), st["FgT"]])
+            so = st["off"]
+            off = [so[0], so[1], so[2] + [0.0, 0.0]]
+            # L = [[on_x, 0], [0, on_v], ([reaction row, 0]), [T^T Kp T, 0], [0, T^T M T]]
+            nx, nr = len(on_x), int(ph.reaction is not None)
+            L = np.zeros((nx + 2 + nr + 2 * n, 2 * n))
+            L[:nx, :n] = on_x
+            L[nx : nx + 2, n:] = st["v"]
+            if nr:
+                L[nx + 2, :n] = ph.reaction[0]
                 off.append([ph.reaction[1]])
-            blocks += [[T.T @ Kp @ T, Z((n, n))], [Z((n, n)), T.T @ m.M @ T]]
-            L = np.block(blocks)
+            L[nx + 2 + nr : nx + 2 + nr + n, :n] = T.T @ Kp @ T
+            L[nx + 2 + nr + n :, n:] = st["MT"]
             off = np.concatenate(off)
             ops = {
                 "L": np.ascontiguousarray(L),

@@ -443,8 +443,18 @@ class SwapOn(Method):
                 # round-off, rate and acceleration zero) does not touch the stop again at once
                 events = system._events(status, T, zero, config, margin=CONTACT_MARGIN, inside=False)
                 got = system.method_cache[key] = Phase(
-                    FREE, np.eye(len(om)), np.diag(c), np.diag(om**2), T.T @ m.F_g, T, zero, events, True, None,
-                    omega=om, c_diag=c,
+                    FREE,
+                    np.eye(len(om)),
+                    np.diag(c),
+                    np.diag(om**2),
+                    T.T @ m.F_g,
+                    T,
+                    zero,
+                    events,
+                    True,
+                    None,
+                    omega=om,
+                    c_diag=c,
                 )
             return got
         stop = system._stop_angle(status)
@@ -468,10 +478,31 @@ class SwapOn(Method):
         # flap stop's rises through zero (g in radians of an equivalent spring K_beta)
         sign = 1.0 if status == DROOP else -1.0
         kb = m.K_beta
-        ev = GapEvent(-sign * row / kb, -sign * off / kb, False, FREE, "release",
-                      "droop" if status == DROOP else "flap", inside=False, load_row=sign * u / kb)
-        return Phase(status, np.eye(len(om)), np.diag(c), np.diag(om**2), f, T, o, [ev], True, stop, omega=om,
-                     c_diag=c, reaction=reaction)
+        ev = GapEvent(
+            -sign * row / kb,
+            -sign * off / kb,
+            False,
+            FREE,
+            "release",
+            "droop" if status == DROOP else "flap",
+            inside=False,
+            load_row=sign * u / kb,
+        )
+        return Phase(
+            status,
+            np.eye(len(om)),
+            np.diag(c),
+            np.diag(om**2),
+            f,
+            T,
+            o,
+            [ev],
+            True,
+            stop,
+            omega=om,
+            c_diag=c,
+            reaction=reaction,
+        )
 
     def omega_max(self, system):
         # the modes with the hinge locked include the augmentation's (the highest that carries the

@@ -50,8 +50,9 @@ VERSION = 5
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
 
-_D = ctypes.POINTER(ctypes.c_double)
-_I = ctypes.POINTER(ctypes.c_int)
+# the plan's arrays as plain addresses (c_void_p fields take an int; a typed pointer field needs
+# a ctypes cast, 2 us each, a quarter of a plan's cost at every rotor-speed level)
+_D = _I = ctypes.c_void_p
 
 
 class _Plan(ctypes.Structure):
@@ -170,11 +171,28 @@ def status() -> str:
 
 
 def _ptr(a):
-    return None if a is None else a.ctypes.data_as(_D)
+    return None if a is None else a.__array_interface__["data"][0]
 
 
 def _c(a, dtype=float):
     return np.ascontiguousarray(a, dtype=dtype)
+
+
+def _pack(arrays: dict):
+    """The float arrays of ``arrays`` copied into one buffer: (buffer, {name: address})."""
+    flat = {k: np.ravel(np.asarray(a, float)) for k, a in arrays.items()}
+    buf = np.empty(max(1, sum(len(a) for a in flat.values())))
+    base, at, addr = _ptr(buf), 0, {}
+    for k, a in flat.items():
+        buf[at : at + len(a)] = a
+        addr[k] = base + 8 * at
+        at += len(a)
+    return buf, addr
+
+
+_PLAN_FIELDS = {f[0] for f in _Plan._fields_}
+#: the fields a plan without a held load leaves NULL
+_HELD_FIELDS = {"KGT", "KGo", "ST", "S1T", "S1o", "STdr", "radii", "twist_shape"}
 
 
 class KernelStep:
@@ -195,6 +213,7 @@ class KernelStep:
         self._call = lib.ds_step
         self._plans = {}
         self._statics = {}  # (status, coordinates, has_load) -> speed-independent plan arrays
+        self._roots = {}  # (id of C, h) -> (C, the damping roots of _damping_root)
         self.n_steps = 0  # communication steps taken by the kernel
         self.n_reference = 0  # steps the kernel declined (an event may be inside)
         self._z_out = None
@@ -217,28 +236,34 @@ class KernelStep:
 
     # ------------------------------------------------------------------ plans
     def _static(self, ph, has_load: bool) -> dict:
-        """The arrays of a plan that depend on the phase's coordinates only (w = o + T x), not on the
-        rotor speed: built once per status, not once per rotor-speed level."""
+        """The plan's fields that depend on the phase's coordinates only (w = o + T x), not on the
+        rotor speed: built once per status, not once per rotor-speed level.  Returns {field:
+        address or number} and keeps the arrays alive."""
         key = (ph.status, id(ph.T), id(ph.o), has_load)
         got = self._statics.get(key)
         if got is not None:
             return got
         N = self.model.n_dof
-        got = {"_refs": (ph.T, ph.o), "T": _c(ph.T), "o": _c(ph.o)}
+        arrays = {"T": ph.T, "o": ph.o}
         if has_load:
             KG = self.model.K_G
-            got["KGT"], got["KGo"] = _c(KG @ ph.T), _c(KG @ ph.o)
+            arrays["KGT"], arrays["KGo"] = KG @ ph.T, KG @ ph.o
             aero = self.aero
             if aero is not None:
-                got["ST"], got["S1T"] = _c(aero.S @ ph.T), _c(aero.S1 @ ph.T)
-                got["S1o"], got["STdr"] = _c(aero.S1 @ ph.o), _c(aero.ST_dr)
-                got["radii"], got["tw"] = _c(aero.radii), _c(aero.twist_shape)
-        got["falling"] = _c([int(ev.falling) for ev in ph.events] or [0], np.intc)
-        got["inside"] = _c([int(ev.inside) for ev in ph.events] or [0], np.intc)
-        got["loaded"] = _c([int(ev.load_row is not None) for ev in ph.events] or [0], np.intc)
+                arrays["ST"], arrays["S1T"] = aero.S @ ph.T, aero.S1 @ ph.T
+                arrays["S1o"], arrays["STdr"] = aero.S1 @ ph.o, aero.ST_dr
+                arrays["radii"], arrays["twist_shape"] = aero.radii, aero.twist_shape
         rows = [ev.load_row if ev.load_row is not None else np.zeros(N) for ev in ph.events] or [np.zeros(N)]
-        got["lrow"] = _c(np.vstack(rows))
-        self._statics[key] = got
+        arrays["lrow"] = np.vstack(rows)
+        flags = {
+            "falling": [int(ev.falling) for ev in ph.events] or [0],
+            "inside": [int(ev.inside) for ev in ph.events] or [0],
+            "loaded": [int(ev.load_row is not None) for ev in ph.events] or [0],
+        }
+        buf, fields = _pack(arrays)
+        ints = {k: _c(v, np.intc) for k, v in flags.items()}
+        fields.update({k: _ptr(a) for k, a in ints.items()})
+        got = self._statics[key] = {"fields": fields, "_keep": (ph.T, ph.o, buf, ints)}
         return got
 
     def _plan(self, contact: int, h: float, has_load: bool):
@@ -257,52 +282,58 @@ class KernelStep:
                 return plan
         n, N = ph.n, self.model.n_dof
         st = self._static(ph, has_load)
-        keep = dict(st)
-
-        def arr(name, a, dtype=float):
-            keep[name] = _c(a, dtype)
-            return keep[name]
-
-        p = _Plan()
         A, B, c = solver._operator(contact, h)
-        Lt = _damping_root(ph, h)
-        p.n, p.N, p.n_ev, p.n_lt, p.h = n, N, len(ph.events), len(Lt), h
-        p.A, p.c, p.B, p.Lt = _ptr(arr("A", A)), _ptr(arr("c", c)), _ptr(arr("B", B)), _ptr(arr("Lt", Lt))
-        p.E = _ptr(arr("E", [ev.row for ev in ph.events] or np.zeros((1, n))))
-        p.eoff = _ptr(arr("eoff", [ev.off for ev in ph.events] or [0.0]))
-        p.fc, p.C, p.K = _ptr(arr("fc", ph.f)), _ptr(arr("C", ph.C)), _ptr(arr("K", ph.K))
-        p.has_minv = int(not (ph.diagonal or ph.unit_mass))
-        if p.has_minv:
-            p.Minv = _ptr(arr("Minv", np.linalg.inv(ph.M)))
-        p.T, p.o = _ptr(st["T"]), _ptr(st["o"])
-        p.has_load = int(has_load)
-        if has_load:
-            p.KGT, p.KGo = _ptr(st["KGT"]), _ptr(st["KGo"])
+        # the damping roots depend on C and h only, and C on the status only (eigh for a coupled C)
+        dkey = (id(ph.C), h)
+        Lt = self._roots.get(dkey, (None, None))[1]
+        if Lt is None:
+            Lt = _damping_root(ph, h)
+            self._roots[dkey] = (ph.C, Lt)
+        ops = system._output_ops(contact)
+        arrays = {
+            "A": A,
+            "c": c,
+            "B": B,
+            "Lt": Lt,
+            "E": [ev.row for ev in ph.events] or np.zeros((1, n)),
+            "eoff": [ev.off for ev in ph.events] or [0.0],
+            "fc": ph.f,
+            "C": ph.C,
+            "K": ph.K,
+            "L": ops["L"],
+            "off": ops["off"],
+        }
+        has_minv = not (ph.diagonal or ph.unit_mass)
+        if has_minv:
+            arrays["Minv"] = np.linalg.inv(ph.M)
+        if ops["reaction_load"] is not None:
+            arrays["reaction_load"] = ops["reaction_load"]
+        # one buffer for the plan's arrays: one address to ask numpy for, not a dozen
+        buf, fields = _pack(arrays)
+        fields.update(st["fields"])
         aero = self.aero
-        p.has_aero = int(aero is not None and has_load)
+        p = _Plan(
+            n=n, N=N, n_ev=len(ph.events), n_lt=len(Lt), h=h, has_minv=int(has_minv), has_load=int(has_load),
+            has_aero=int(aero is not None and has_load), nl=ops["nl"], ng=ops["ng"], oKo=ops["oKo"],
+            K_beta=self.model.K_beta,
+        )  # fmt: skip
+        for name, value in fields.items():
+            if name in _PLAN_FIELDS and (has_load or name not in _HELD_FIELDS):
+                setattr(p, name, value)
         if p.has_aero:
             af = aero.airfoil
             p.ns = aero.n_stations
-            p.ST, p.S1T, p.S1o, p.STdr = _ptr(st["ST"]), _ptr(st["S1T"]), _ptr(st["S1o"]), _ptr(st["STdr"])
-            p.radii, p.twist_shape = _ptr(st["radii"]), _ptr(st["tw"])
             p.q_factor, p.twist = aero.q_factor, aero.twist
             p.lift_slope, p.cd0, p.drag_rise = af.lift_slope, af.cd0, af.drag_rise
             p.sin_stall, p.sin_hi = af.sin_stall, math.sin(af.stall_angle + af.stall_width)
             p.plate_normal = af.plate_normal
-        p.falling, p.inside, p.loaded = (st[k].ctypes.data_as(_I) for k in ("falling", "inside", "loaded"))
-        p.lrow = _ptr(st["lrow"])
-        ops = system._output_ops(contact)
-        p.nl, p.ng = ops["nl"], ops["ng"]
-        p.L, p.off = _ptr(arr("L", ops["L"])), _ptr(arr("off", ops["off"]))
-        p.oKo = ops["oKo"]
+        else:
+            p.ST = p.S1T = p.S1o = p.STdr = p.radii = p.twist_shape = None
         stop = ops["stop"]
         p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
         p.stop_angle = 0.0 if stop is None else stop
-        p.K_beta = self.model.K_beta
-        if ops["reaction_load"] is not None:
-            p.reaction_load = _ptr(arr("reaction_load", ops["reaction_load"]))
         work = np.zeros(11 * n + N + 6 * p.ns + 3 * max(1, p.n_ev))
-        plan = (ctypes.addressof(p), (p, keep, work), work.ctypes.data, 3 * n)
+        plan = (ctypes.addressof(p), (p, (buf, st), work), _ptr(work), 3 * n)
         if len(self._plans) > 64:
             self._plans.pop(next(iter(self._plans)))
         self._plans[key] = plan
@@ -320,14 +351,14 @@ class KernelStep:
         if plan is None:
             op = solver._block_ops(contact, h, m)
             W, w, _, n_u = op[:4]
-            keep = dict(base[1][1], W=_c(W), w=_c(w))
-            p = _Plan.from_buffer_copy(base[1][0])
-            p.W, p.w, p.m, p.r, p.n_u = _ptr(keep["W"]), _ptr(keep["w"]), m, len(W), n_u
+            arrays = {"W": W, "w": w}
             if has_load:
-                keep["H"] = _c(solver._held_rows(op, contact, h, m))
-                p.H = _ptr(keep["H"])
+                arrays["H"] = solver._held_rows(op, contact, h, m)
+            buf, fields = _pack(arrays)
+            p = _Plan.from_buffer_copy(base[1][0])
+            p.W, p.w, p.H, p.m, p.r, p.n_u = fields["W"], fields["w"], fields.get("H"), m, len(W), n_u
             work = np.zeros(len(base[1][2]) + len(W))
-            plan = (ctypes.addressof(p), (p, keep, work), work.ctypes.data, base[3])
+            plan = (ctypes.addressof(p), (p, (base[1][1], buf), work), _ptr(work), base[3])
             if shared is not None:
                 shared.put("plans", key, plan)
         if len(self._plans) > 64:

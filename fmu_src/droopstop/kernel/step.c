@@ -7,7 +7,9 @@
  *   held load (when the plan has one)   f = -(Omega^2 - Omega_q^2) K_G w + S_dr^T F_z'(w, w')
  *       F_z' = 1/2 rho c U^2 (C_L cos phi + C_D sin phi)         (droopstop.aero.BladeAero.load)
  *       g = T^T f,   a0 = M^-1 (f_c + g - C v - K x)             (the acceleration of the new load)
- *   m internal Newmark steps            z_k = A z_{k-1} + c + B g   (NewmarkSolver._operator)
+ *   m internal Newmark steps            z_k = A z_{k-1} + c + B g   (NewmarkSolver._operator), as
+ *       a_k = A_a z_{k-1} + c_a + B_a g (the acceleration rows), v_k = v_{k-1} + h/2 (a_{k-1} + a_k),
+ *       x_k = x_{k-1} + h v_{k-1} + h^2/4 (a_{k-1} + a_k)
  *       per event: its gap E x_k + off + load_row . f and rate E v_k after every step, scanned as
  *       droopstop.events.first_hit (sign change, inside-the-stop rule, cubic Hermite dip); any
  *       possible event -> 0
@@ -264,9 +266,17 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
             if (!isfinite(zn[i])) return 0;
     } else {
         double *zc = za;
+        const double h = p->h, h2 = 0.5 * h, h4 = 0.25 * h * h;
         zn = zb;
         for (int k = 1; k <= m; k++) {
-            for (int i = 0; i < s; i++) zn[i] = dot(p->A + (long)i * s, zc, s) + bg[i];
+            /* the acceleration rows of A (the Newmark solve), then the two Newmark updates:
+             * a third of the products of z1 = A z0 + c + B g */
+            for (int i = 0; i < n; i++) zn[2 * n + i] = dot(p->A + (long)(2 * n + i) * s, zc, s) + bg[2 * n + i];
+            for (int i = 0; i < n; i++) {
+                double as = zc[2 * n + i] + zn[2 * n + i];
+                zn[n + i] = zc[n + i] + h2 * as;
+                zn[i] = zc[i] + h * zc[n + i] + h4 * as;
+            }
             for (int i = 0; i < s; i++)
                 if (!isfinite(zn[i])) return 0;
             for (int e = 0; e < n_ev; e++) {

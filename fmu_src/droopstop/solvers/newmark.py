@@ -23,10 +23,12 @@ from __future__ import annotations
 
 import bisect
 import math
+import warnings
 from collections import OrderedDict
 
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg import LinAlgWarning
+from scipy.linalg.lapack import dgetrf, dgetrs
 
 from ..events import fired, first_hit, gap, hermite_dip, inside_hit, locate
 from ..phase import FREE
@@ -40,6 +42,26 @@ BLOCK = 64  # steps advanced at once through precomputed powers A^k when no even
 #: operator (_fast_block) when no event is near: swap_on's rule step makes a 5 ms step of the H-46
 #: 26 internal steps and a 1 ms step of the model blade 17 (was 16 until issue 15)
 FAST_STEPS = 32
+
+
+def _lu_factor(a: np.ndarray):
+    """scipy.linalg.lu_factor of a finite float64 matrix: the same LAPACK call (getrf), without the
+    array checks and batch wrappers around it, which cost 10-20 us a call, more than the
+    factorisation of these matrices (n <= 12): a step near an event solves a dozen of them."""
+    lu, piv, info = dgetrf(a)
+    if info < 0:
+        raise ValueError(f"illegal value in argument {-info} of getrf (lu_factor)")
+    if info > 0:
+        warnings.warn(f"Diagonal number {info} is exactly zero. Singular matrix.", LinAlgWarning, stacklevel=2)
+    return lu, piv
+
+
+def _lu_solve(lu_piv, b: np.ndarray) -> np.ndarray:
+    """scipy.linalg.lu_solve of a finite float64 right-hand side (getrs; see _lu_factor)."""
+    x, info = dgetrs(lu_piv[0], lu_piv[1], b)
+    if info != 0:
+        raise ValueError(f"illegal value in argument {-info} of getrs (lu_solve)")
+    return x
 
 
 def _damping_root(ph, h: float) -> np.ndarray:
@@ -203,11 +225,11 @@ class NewmarkSolver(ImpactSolver):
             G_a = -(inv * (0.5 * h * np.diag(C) + 0.25 * h * h * np.diag(K)))[:, None] * np.eye(n)
             Kinv = np.diag(inv)
         else:
-            lu = lu_factor(Keff)
-            G_x = -lu_solve(lu, K)
-            G_v = -lu_solve(lu, C + h * K)
-            G_a = -lu_solve(lu, 0.5 * h * C + 0.25 * h * h * K)
-            Kinv = lu_solve(lu, np.eye(n))
+            lu = _lu_factor(Keff)
+            G_x = -_lu_solve(lu, K)
+            G_v = -_lu_solve(lu, C + h * K)
+            G_a = -_lu_solve(lu, 0.5 * h * C + 0.25 * h * h * K)
+            Kinv = _lu_solve(lu, np.eye(n))
         eye = np.eye(n)
         A = np.zeros((3 * n, 3 * n))
         # a1 row block
@@ -265,7 +287,7 @@ class NewmarkSolver(ImpactSolver):
             )
         else:
             rhs = f1 - ph.C @ (v0 + 0.5 * h * a0) - ph.K @ (x0 + h * v0 + 0.25 * h * h * a0)
-            a1 = lu_solve(lu_factor(ph.M + 0.5 * h * ph.C + 0.25 * h * h * ph.K), rhs)
+            a1 = _lu_solve(_lu_factor(ph.M + 0.5 * h * ph.C + 0.25 * h * h * ph.K), rhs)
         v1 = v0 + 0.5 * h * (a0 + a1)
         x1 = x0 + h * v0 + 0.25 * h * h * (a0 + a1)
         return np.concatenate([x1, v1, a1]), fe
