@@ -146,6 +146,14 @@ class DroopStopBlade(Fmi2Slave):
             kind: {vr: var.getter for vr, var in self.vars.items() if isinstance(var, kind)}
             for kind in (Real, Integer, Boolean)
         }
+        # value reference -> output name, per type, and -> input name (the stepping fast paths)
+        out_names = {o.name for o in OUTPUTS}
+        self._output_names = {
+            kind: {vr: var.name for vr, var in self.vars.items() if isinstance(var, kind) and var.name in out_names}
+            for kind in (Real, Integer, Boolean)
+        }
+        in_names = {i.name for i in INPUTS}
+        self._input_names = {vr: var.name for vr, var in self.vars.items() if var.name in in_names}
         # value reference -> setter of the settable Reals (a master sets every input at every step)
         self._real_setters = {
             vr: var.setter for vr, var in self.vars.items() if isinstance(var, Real) and var.setter is not None
@@ -249,6 +257,16 @@ class DroopStopBlade(Fmi2Slave):
     # pythonfmu's get_* check the type of every variable on every call; a master reads all outputs
     # after every step, so these look the getters up in per-type tables instead.
     def _table_get(self, kind, convert, vrs):
+        core = self._core
+        if core is not None:
+            # while stepping, a master reads the outputs after every step: by name from the current
+            # point's record, without a getter call each (a third of the FMU's cost above its floor)
+            names = self._output_names[kind]
+            out = core.outputs
+            try:
+                return [convert(out[names[vr]]) for vr in vrs]
+            except KeyError:
+                pass  # not all outputs: the getters below
         getters = self._getters[kind]
         try:
             return [convert(getters[vr]()) for vr in vrs]
@@ -297,6 +315,20 @@ class DroopStopBlade(Fmi2Slave):
         return call(vrs) if values is None else call(vrs, values)
 
     def set_real(self, vrs, values):
+        core = self._core
+        if core is not None:
+            # while stepping, a master sets the inputs before every step: stored by name as the
+            # setters store them (checked when the next step starts)
+            names = self._input_names
+            try:
+                keys = [names[vr] for vr in vrs]
+            except KeyError:
+                pass  # not all inputs: the setters below (which log a refusal)
+            else:
+                inputs = core.inputs
+                for key, value in zip(keys, values):
+                    inputs[key] = value
+                return
         setters = self._real_setters
         try:
             calls = [setters[vr] for vr in vrs]

@@ -24,6 +24,7 @@ units, defaults and allowed ranges; the FMU registers its variables from them), 
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,10 +148,12 @@ def validate_parameters(values: dict) -> tuple[dict, list]:
 
 
 #: the outputs taken as they are from the library's record (OutputSpec.record): (FMI name, key, index)
+#: (FMI name, record key or None, index or None) in the order of OUTPUTS; None: the unit's own
 _FROM_RECORD = tuple(
     (o.name, o.record.split("[")[0], int(o.record[o.record.index("[") + 1 : -1]) if "[" in o.record else None)
-    for o in OUTPUTS
     if o.record
+    else (o.name, None, None)
+    for o in OUTPUTS
 )
 
 
@@ -160,20 +163,31 @@ def fmi_outputs(record: dict, status: int, droop_contacts: int, last_contact: fl
     the unit's own state: contact status, droop-stop contacts and the time of the last [s], the
     unwrapped azimuth [rad], the configuration and whether the flap stop is enabled.  The one place
     the record is written."""
+    moment = record["stop_moment"]
+    own = {
+        "droopStop.contact": status == DROOP,
+        "droopStop.moment": moment if status == DROOP else 0.0,
+        "droopStop.contacts": droop_contacts,
+        "droopStop.lastContactTime": float(last_contact),
+        "flapStop.contact": status == FLAP,
+        "flapStop.moment": moment if status == FLAP else 0.0,
+        "rotor.azimuth": math.fmod(psi, 2 * math.pi) % (2 * math.pi),
+        "droopStop.retracted": not config.droop,
+        "flapStop.retracted": not (flap_stop and config.flap),
+    }
     out = {}
     for name, key, index in _FROM_RECORD:
-        out[name] = record[key] if index is None else record[key][index]
-    moment = record["stop_moment"]
-    out["droopStop.contact"] = status == DROOP
-    out["droopStop.moment"] = moment if status == DROOP else 0.0
-    out["droopStop.contacts"] = droop_contacts
-    out["droopStop.lastContactTime"] = float(last_contact)
-    out["flapStop.contact"] = status == FLAP
-    out["flapStop.moment"] = moment if status == FLAP else 0.0
-    out["rotor.azimuth"] = math.fmod(psi, 2 * math.pi) % (2 * math.pi)
-    out["droopStop.retracted"] = not config.droop
-    out["flapStop.retracted"] = not (flap_stop and config.flap)
-    return {o.name: out[o.name] for o in OUTPUTS}
+        if key is None:
+            out[name] = own[name]
+        elif index is None:
+            out[name] = record[key]
+        else:
+            out[name] = record[key][index]
+    return out
+
+
+_le = operator.le
+_LO_LIST, _HI_LIST = _INPUT_LO.tolist(), _INPUT_HI.tolist()
 
 
 @dataclass
@@ -311,11 +325,13 @@ class BladeCoSim:
 
     def _check_inputs(self) -> str | None:
         """None when every input is a finite number in its range (then ``self._u`` holds them all as
-        floats, in INPUTS order), else the reason for the first that is not."""
+        floats, a list in INPUTS order), else the reason for the first that is not."""
         inputs = self.inputs
         try:
-            u = np.array([inputs[n] for n in _INPUT_NAMES], dtype=float)
-            fine = bool(np.all((u >= _INPUT_LO) & (u <= _INPUT_HI)))  # NaN compares False
+            # as Python floats, compared by map (a master sets every input before every step: this
+            # runs at every step, and numpy's array round trip costs more for 46 numbers)
+            u = list(map(float, map(inputs.__getitem__, _INPUT_NAMES)))
+            fine = all(map(_le, _LO_LIST, u)) and all(map(_le, u, _HI_LIST))  # NaN compares False
         except (TypeError, ValueError):
             fine = False
         if not fine:
@@ -344,8 +360,8 @@ class BladeCoSim:
         # the inputs as checked by _check_inputs, in INPUTS order
         u = self._u
         aero = self.aero
-        vz = u[6 : 6 + aero.n_stations] if aero is not None else 0.0
-        return RotorInputs(float(u[0]), (float(u[1]), float(u[2]), float(u[3])), (float(u[4]), float(u[5])), vz)
+        vz = np.array(u[6 : 6 + aero.n_stations]) if aero is not None else 0.0
+        return RotorInputs(u[0], (u[1], u[2], u[3]), (u[4], u[5]), vz)
 
     def do_step(self, t: float, h: float) -> tuple[bool, str]:
         """Advance from communication point ``t`` by ``h`` [s] with the current inputs.  Returns

@@ -183,6 +183,8 @@ class RotorRun:
                 ok, msg = solver.advance_to(t_end)
         except (ValueError, FloatingPointError, ArithmeticError, np.linalg.LinAlgError) as exc:
             ok, msg = False, f"{type(exc).__name__}: {exc}"
+        finally:
+            solver.event_expected = False
         if not ok:
             solver.rollback(cp)
             solver.state_load = hook

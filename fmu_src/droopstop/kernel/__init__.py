@@ -205,11 +205,12 @@ class KernelStep:
         self.solver, self.system, self.model, self.aero = unit.solver, unit.system, unit.model, unit.aero
         self._vz = np.zeros(max(1, self.aero.n_stations if self.aero is not None else 1))
         N = self.model.n_dof
-        self._f = np.zeros(N)
-        self._out = np.zeros(NOUT + len(self.system.gauges))
-        self._books = np.zeros(2)
+        self._N = N
+        # ctypes arrays: an item read is a Python float, no numpy scalar in between
+        self._out = (ctypes.c_double * (NOUT + len(self.system.gauges)))()
+        self._books = (ctypes.c_double * 2)()
         self._in = (ctypes.c_double * 7)()  # item assignment is cheaper than numpy's
-        self._addr = [ctypes.addressof(self._in)] + [a.ctypes.data for a in (self._vz, self._f, self._out, self._books)]
+        self._addr = [ctypes.addressof(a) for a in (self._in, self._out, self._books)] + [self._vz.ctypes.data]
         self._call = lib.ds_step
         self._plans = {}
         self._statics = {}  # (status, coordinates, has_load) -> speed-independent plan arrays
@@ -418,7 +419,7 @@ class KernelStep:
             done = system.config == config and self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
         finally:
             if not done:
-                solver.rollback(cp)
+                solver.rollback(cp)  # (keeps event_expected: not part of the state)
         return done
 
     def _take(self, t0, t_end, n0, h, omega, rest, has_load, inp) -> bool:
@@ -452,21 +453,25 @@ class KernelStep:
             return False
         else:
             z0_addr = z0.ctypes.data
-        z1, z1_addr = self._new_state(size)
-        a_in, a_vz, a_f, a_out, a_books = self._addr
-        if not self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, a_f, a_out, a_books, work, n0):
+        # the new state and the held load, fresh views of the slab (see _new_state)
+        N = self._N
+        region, z1_addr = self._new_state(size + N)
+        a_in, a_out, a_books, a_vz = self._addr
+        if not self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, n0):
             self.n_reference += 1
+            solver.event_expected = True  # (or a non-finite step, which the reference reports)
             return False
-        self._slab_used += size
+        self._slab_used += size + N
         self._z_addr = z1_addr
         solver._h_last = h
-        solver.z = z1
+        solver.z = region[:size]
         solver.t = t_end
-        solver.dissipated += float(self._books[0])
+        books = self._books
+        solver.dissipated += books[0]
         solver.n_steps += n0
         if has_load:
-            solver.external_work += float(self._books[1])
-            solver.f_held = self._f.copy()
+            solver.external_work += books[1]
+            solver.f_held = region[size:]
             solver._held_gen = {}
         run.psi += omega * (t_end - t0)
         self.n_steps += 1
@@ -494,12 +499,12 @@ class KernelStep:
         o = self._out
         ng = len(o) - NOUT
         return {
-            "hinge_angle": float(o[0]),
-            "tip_deflection": float(o[1]),
-            "tip_velocity": float(o[2]),
-            "hinge_rate": float(o[3]),
-            "stop_moment": float(o[4]),
-            "mechanical": float(o[5]),
-            "root_moment": float(o[6]),
-            "strain": o[NOUT : NOUT + ng].tolist(),
+            "hinge_angle": o[0],
+            "tip_deflection": o[1],
+            "tip_velocity": o[2],
+            "hinge_rate": o[3],
+            "stop_moment": o[4],
+            "mechanical": o[5],
+            "root_moment": o[6],
+            "strain": o[NOUT : NOUT + ng],
         }

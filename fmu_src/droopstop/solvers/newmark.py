@@ -117,6 +117,10 @@ class NewmarkSolver(ImpactSolver):
     _cache_size = 16
     #: operators shared with identical solvers in this process (:mod:`droopstop.shared`), or None
     shared = None
+    #: set by the compiled step (droopstop.kernel) when it declined the next interval because an
+    #: event may be inside: the one-product attempt (_fast_block) would only build the interval's
+    #: stacked operator to find the same; the caller clears it after the interval
+    event_expected = False
 
     #: Costs of the work units (measured on this project's 2-core machine while it ran other jobs,
     #: benchmarks/bench_limits.py; idle it is 2-8x faster): an internal step costs about
@@ -610,7 +614,7 @@ class NewmarkSolver(ImpactSolver):
             prev = self._h_last
             n0, h = self._plan(t_target)
             key = self.system.phases[self.contact].key
-            fast = 1 < n0 <= FAST_STEPS and (h == prev or (key, h, n0) in self._fast)
+            fast = 1 < n0 <= FAST_STEPS and (h == prev or (key, h, n0) in self._fast) and not self.event_expected
             if fast and self._fast_block(h, n0):
                 self.t = t_target
                 return True, ""
