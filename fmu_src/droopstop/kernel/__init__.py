@@ -203,7 +203,8 @@ class KernelStep:
         self.lib, self.run = lib, run
         unit = run.unit
         self.solver, self.system, self.model, self.aero = unit.solver, unit.system, unit.model, unit.aero
-        self._vz = np.zeros(max(1, self.aero.n_stations if self.aero is not None else 1))
+        self._ns = self.aero.n_stations if self.aero is not None else 0  # aerodynamic stations
+        self._vz = np.zeros(max(1, self._ns))
         N = self.model.n_dof
         self._N = N
         # ctypes arrays: an item read is a Python float, no numpy scalar in between
@@ -401,11 +402,14 @@ class KernelStep:
             return False
         if h != prev and (config != old or n0 > _FAST_STEPS or (system.phases[contact].key, h, n0) not in solver._fast):
             return False  # a one-off step (the reference builds no operators for it either)
-        if self.aero is not None:
-            vz = np.asarray(inp.vz, float)
-            if vz.shape not in ((), (self.aero.n_stations,)):
+        ns = self._ns
+        if ns:
+            vz = inp.vz
+            if type(vz) is not np.ndarray or vz.dtype != np.float64:
+                vz = np.asarray(vz, float)
+            if vz.shape != (ns,) and vz.shape != ():
                 return False  # the reference path reports it
-            self._vz[: self.aero.n_stations] = vz
+            self._vz[:ns] = vz
         if config == old:
             return self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
         # a new rotor-speed level with the same stops: the reference's own reconfiguration (the
