@@ -117,6 +117,36 @@ def test_steps_match_the_core_and_the_library_bit_for_bit():
     assert e.get("gauge[1].strain") == lib.strain[-1, 0]
 
 
+def test_the_stepping_fast_paths_read_and_store_what_the_getters_and_setters_do():
+    """While stepping, get_* read outputs by name and set_real stores inputs by name; a list that
+    mixes in other variables takes the per-variable getters and setters (and their refusals)."""
+    d = Driver()
+    d.init()
+    for t, h in master_grid(30):
+        assert d.s.do_step(t, h)
+    v = d.by_name
+    outs = [v[o.name].value_reference for o in OUTPUTS if o.kind is float]
+    others = [v[name].value_reference for name in ("rotor.speed", "init.hingeAngle", "aero.station[1].radius")]
+    mixed = outs[:3] + others + outs[3:5]
+    fast = d.s.get_real(outs)
+    assert fast == [float(d.s.vars[vr].getter()) for vr in outs]
+    assert d.s.get_real(mixed) == [float(d.s.vars[vr].getter()) for vr in mixed]
+    ints = [v[o.name].value_reference for o in OUTPUTS if o.kind is int]
+    bools = [v[o.name].value_reference for o in OUTPUTS if o.kind is bool]
+    assert d.s.get_integer(ints) == [int(d.s.vars[vr].getter()) for vr in ints]
+    assert d.s.get_boolean(bools) == [bool(d.s.vars[vr].getter()) for vr in bools]
+    ins = [v[i.name].value_reference for i in INPUTS[:4]]
+    d.s.set_real(ins, [0.5, 0.01, 0.0, "not a number"])  # stored as given, checked at the next step
+    assert [d.s.vars[vr].getter() for vr in ins] == [0.5, 0.01, 0.0, "not a number"]
+    assert not d.s.do_step(*master_grid(31)[-1])
+    assert "blade.cyclicSin" in d.logs(int(Fmi2Status.discard))[-1][2]
+    d.s.set_real(ins[3:], [0.0])
+    with pytest.raises(ValueError, match="is an output and cannot be set"):
+        d.s.set_real([ins[0], outs[0]], [0.4, 1.0])  # the guard refuses it before pythonfmu's fatal
+    assert d.s.vars[ins[0]].getter() == 0.5  # a refused list stores nothing
+    assert d.s.do_step(*master_grid(31)[-1])
+
+
 def master_grid(n, dt=1e-3):
     """FMPy's communication points: t_k = k dt, h_k = t_{k+1} - t_k."""
     return [(k * dt, (k + 1) * dt - k * dt) for k in range(n)]

@@ -119,6 +119,86 @@ def test_the_kernel_takes_nearly_every_step_of_an_engagement(engine):
     assert kern is not None and kern.n_steps >= 0.9 * 400, (kern.n_steps, kern.n_reference)
 
 
+def _engaging(method="swap_on"):
+    return BladeCoSim.create(
+        {"blade.preset": "h46_blade", "init.mode": "rest", "flapStop.enabled": True, "aero.enabled": True,
+         "solver.method": method}
+    )  # fmt: skip
+
+
+def test_a_new_speed_level_is_taken_by_the_kernel_and_a_declined_one_changes_nothing(engine):
+    """A rotor-speed level with the same stops is applied in the kernel's step (the reference's
+    set_config, then the new level's plan); when that step is declined (an event may be inside), the
+    state, the configuration and the books are those before it, and the reference takes it."""
+    engine("compiled")
+    c = _engaging()
+    kern, solver, system = c.run.kernel, c.solver, c.system
+    nr = c.nominal_speed
+    levels_in_kernel = 0
+    for k in range(300):
+        c.set_inputs({"rotor.speed": 0.1 * nr * k / 300, "wind.u": 20.0, "blade.pitch": 0.05})
+        before = system.config
+        n = kern.n_steps
+        assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+        levels_in_kernel += kern.n_steps > n and system.config != before
+    assert levels_in_kernel >= 5  # 0 -> 10 %NR crosses 20 levels of 0.5 %NR
+    # a new level whose step the compiled step declines (as for a possible event): undone
+    from droopstop.rotor import RotorInputs
+
+    z, t, config, books = solver.z.copy(), solver.t, system.config, solver.point()[2]
+    held = solver.f_held.copy()
+    kern._call, call = (lambda *args: 0), kern._call
+    try:
+        took = kern.step(t + 0.005, RotorInputs(config.omega + 0.02 * nr, (0.05, 0, 0), (20.0, 0.0)))
+    finally:
+        kern._call = call
+    assert not took and solver.event_expected
+    assert system.config == config and np.array_equal(solver.z, z) and np.array_equal(solver.f_held, held)
+    assert solver.t == t and solver.point()[2] == books
+    solver.event_expected = False
+    c.set_inputs({"rotor.speed": config.omega + 0.02 * nr})
+    assert c.do_step(t, 0.005)[0] and system.config != config  # the reference takes it
+
+
+def test_an_interval_the_kernel_declined_builds_no_stacked_operator(engine, monkeypatch):
+    """After the kernel declined an interval for a possible event, the reference locates it without
+    first trying the interval's stacked operator (which it would build only to find the same)."""
+    engine("compiled")
+    c = _engaging()
+    nr, solver = c.nominal_speed, c.solver
+    tried = []
+    original = type(solver)._fast_block
+    monkeypatch.setattr(type(solver), "_fast_block", lambda self, h, m: tried.append(1) or original(self, h, m))
+    declined = 0
+    for k in range(3000):
+        c.set_inputs({"rotor.speed": 0.3 * nr * k / 3000, "wind.u": 20.6, "blade.pitch": 0.052})
+        n_ref, n_tried = c.run.kernel.n_reference, len(tried)
+        assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+        assert not solver.event_expected  # cleared after the interval
+        if c.run.kernel.n_reference > n_ref:
+            declined += 1
+            assert len(tried) == n_tried, k
+    assert declined >= 5 and c.solver.events
+
+
+def test_the_direct_lapack_calls_are_scipys_to_the_bit():
+    from scipy.linalg import lu_factor, lu_solve
+
+    from droopstop.solvers.newmark import _lu_factor, _lu_solve
+
+    rng = np.random.default_rng(15)
+    for n in (1, 2, 5, 7, 12, 40):
+        for k in range(40):
+            a = rng.standard_normal((n, n)) + (k % 3) * 1e3 * np.eye(n)
+            b = rng.standard_normal((n, n)) if k % 2 else rng.standard_normal(n)
+            lu, piv = lu_factor(a)
+            lu2, piv2 = _lu_factor(a)
+            assert np.array_equal(lu, lu2) and np.array_equal(piv, piv2)
+            assert np.array_equal(lu_solve((lu, piv), b), _lu_solve((lu2, piv2), b))
+    with pytest.warns(Warning, match="Singular matrix"):
+        _lu_factor(np.zeros((3, 3)))
+
+
 def test_forcing_the_reference_runs_without_the_kernel_and_says_so(engine):
     engine("reference")
     c = BladeCoSim.create({})
