@@ -530,6 +530,8 @@ class NewmarkSolver(ImpactSolver):
                 self.t = t_anchor + k * h
                 if k >= total:
                     break
+                if done == m:
+                    continue  # an event-free block: the next one scans on from its end
                 # the next step may hold an event: take it singly
                 before = len(self.events)
                 ok, msg = self.step(h)
@@ -576,6 +578,8 @@ class NewmarkSolver(ImpactSolver):
                 self.t = t0 + k * h
                 if k >= n_full:
                     break
+                if done == m:
+                    continue  # an event-free block: the next one scans on from its end
                 before = len(self.events)
                 ok, msg = self.step(h)
                 if not ok:
@@ -626,13 +630,13 @@ class NewmarkSolver(ImpactSolver):
     def max_span(self) -> float:
         if self.work_limit is None:
             return math.inf
-        per_step = 1.0 + (self.single_step_weight - 1) / (BLOCK + 1)
-        return self.work_limit / per_step * self.dt
+        return max(0, self.work_limit - (self.single_step_weight - 1)) * self.dt
 
     def _work_needed(self, t_target: float) -> int:
         n = super()._work_needed(t_target)
-        # advance_through takes one step singly after every block of BLOCK steps
-        return n + (self.single_step_weight - 1) * (n // (BLOCK + 1) + 1)
+        # event-free, advance_through takes blocks of up to BLOCK steps and at most one step singly
+        # (the last of an interval, when one step is left after the blocks)
+        return n + (self.single_step_weight - 1)
 
     # ------------------------------------------------------------------ the step
     def _step_impl(self, h):
