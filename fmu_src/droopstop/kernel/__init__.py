@@ -2,13 +2,17 @@
 
 One call does what :meth:`droopstop.rotor.RotorRun.advance` does for an event-free communication
 step of a Newmark method: the held load (aerodynamics and the rest of the centrifugal stiffness)
-from the state at the step's start, the acceleration of that load, the block of m internal steps
-through the stacked operator of :meth:`~droopstop.solvers.newmark.NewmarkSolver._block_ops`, the
-event scan of :func:`droopstop.events.first_hit`, the energy books and the outputs::
+from the state at the step's start, the acceleration of that load, the m internal steps, the event
+scan of :func:`droopstop.events.first_hit`, the energy books and the outputs::
 
     f = -(Omega^2 - Omega_q^2) K_G w + S_dr^T F_z'(w, w'),   g = T^T f
-    y = W [x, v, M^-1 (f_c + g - C v - K x)] + w + H g  ->  gaps, rates, damping roots, z1
+    z_0 = [x, v, M^-1 (f_c + g - C v - K x)],   z_k = A z_(k-1) + c + B g   (k = 1..m)
 
+with (A, B, c) the one-step operator of :meth:`~droopstop.solvers.newmark.NewmarkSolver._operator`
+(a turning rotor: a new rotor-speed level needs only that), or, on a parked rotor, whose
+configuration lasts, all m steps in one product of the reference's stacked operator
+(:meth:`~droopstop.solvers.newmark.NewmarkSolver._block_ops`).  A new rotor-speed level with the same
+stops is applied here with the reference's ``set_config`` and undone if the step is declined.
 When a step may hold an event, the kernel changes nothing and the reference (numpy) path takes
 the step.  The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects
 it, and it is what runs wherever the kernel cannot be loaded (no compiler, another platform),
