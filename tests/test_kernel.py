@@ -160,6 +160,27 @@ def test_a_new_speed_level_is_taken_by_the_kernel_and_a_declined_one_changes_not
     assert c.do_step(t, 0.005)[0] and system.config != config  # the reference takes it
 
 
+def test_a_failure_inside_the_compiled_step_is_a_declined_step_and_the_reference_reports_it(engine, monkeypatch):
+    engine("compiled")
+    c = _engaging()
+    nr, solver = c.nominal_speed, c.solver
+    for k in range(40):
+        c.set_inputs({"rotor.speed": 0.02 * nr * k / 40, "wind.u": 20.0, "blade.pitch": 0.05})
+        assert c.do_step(k * 0.005, 0.005 * (k + 1) - 0.005 * k)[0]
+    before = c.get_state()
+
+    def broken(*args, **kwargs):
+        raise np.linalg.LinAlgError("singular test matrix")
+
+    monkeypatch.setattr(type(solver), "_operator", broken)  # a new level needs its operator
+    c.set_inputs({"rotor.speed": 0.05 * nr})
+    ok, why = c.do_step(solver.t, 0.005)
+    assert not ok and "singular test matrix" in why and "rolled back" in why
+    monkeypatch.undo()
+    assert c.get_state()["solver"]["t"] == before["solver"]["t"]
+    assert c.do_step(solver.t, 0.005)[0]
+
+
 def test_an_interval_the_kernel_declined_builds_no_stacked_operator(engine, monkeypatch):
     """After the kernel declined an interval for a possible event, the reference locates it without
     first trying the interval's stacked operator (which it would build only to find the same)."""

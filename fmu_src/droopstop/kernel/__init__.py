@@ -194,6 +194,9 @@ def _pack(arrays: dict):
     return buf, addr
 
 
+#: what building a plan or applying a configuration may raise: the step is declined and the
+#: reference path, which catches these, reports them as a failed step
+_FAILURES = (ValueError, FloatingPointError, ArithmeticError, np.linalg.LinAlgError)
 _PLAN_FIELDS = {f[0] for f in _Plan._fields_}
 #: the fields a plan without a held load leaves NULL
 _HELD_FIELDS = {"KGT", "KGo", "ST", "S1T", "S1o", "STdr", "radii", "twist_shape"}
@@ -425,6 +428,8 @@ class KernelStep:
             with single():
                 solver.set_config(config)
             done = system.config == config and self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
+        except _FAILURES:
+            done = False  # the reference path meets the same and reports it (RotorRun.advance)
         finally:
             if not done:
                 solver.rollback(cp)  # (keeps event_expected: not part of the state)
@@ -444,10 +449,13 @@ class KernelStep:
         plans = self._plans
         plan = plans.get((key, h, has_load, n0) if stacked else (key, h, has_load))
         if plan is None:
-            with single():  # the plan's operators: small matrices (droopstop.threads)
-                plan = plans.get((key, h, has_load)) or self._plan(contact, h, has_load)
-                if stacked:
-                    plan = self._stacked(plan, contact, h, has_load, n0)
+            try:
+                with single():  # the plan's operators: small matrices (droopstop.threads)
+                    plan = plans.get((key, h, has_load)) or self._plan(contact, h, has_load)
+                    if stacked:
+                        plan = self._stacked(plan, contact, h, has_load, n0)
+            except _FAILURES:
+                return False  # nothing changed: the reference path meets the same and reports it
         p_addr, _keep, work, size = plan
         cps, sps = math.cos(run.psi), math.sin(run.psi)
         pitch, wind = inp.pitch, inp.wind
