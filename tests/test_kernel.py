@@ -161,7 +161,10 @@ def test_a_new_speed_level_is_taken_by_the_kernel_and_a_declined_one_changes_not
 
 
 def test_a_failure_inside_the_compiled_step_is_a_declined_step_and_the_reference_reports_it(engine, monkeypatch):
+    import droopstop.shared as shared
+
     engine("compiled")
+    monkeypatch.setattr(shared, "ENABLED", False)  # its own operators: none from an earlier test
     c = _engaging()
     nr, solver = c.nominal_speed, c.solver
     for k in range(40):
@@ -172,11 +175,12 @@ def test_a_failure_inside_the_compiled_step_is_a_declined_step_and_the_reference
     def broken(*args, **kwargs):
         raise np.linalg.LinAlgError("singular test matrix")
 
+    original = type(solver)._operator
     monkeypatch.setattr(type(solver), "_operator", broken)  # a new level needs its operator
     c.set_inputs({"rotor.speed": 0.05 * nr})
     ok, why = c.do_step(solver.t, 0.005)
     assert not ok and "singular test matrix" in why and "rolled back" in why
-    monkeypatch.undo()
+    monkeypatch.setattr(type(solver), "_operator", original)
     assert c.get_state()["solver"]["t"] == before["solver"]["t"]
     assert c.do_step(solver.t, 0.005)[0]
 
