@@ -125,3 +125,28 @@ def test_operators_shared_between_units_change_no_bit():
     for blade in alone.blades:
         for col in alone.blades[blade].dtype.names:
             assert np.array_equal(alone.blades[blade][col], after.blades[blade][col]), (blade, col)
+
+
+def test_one_blas_thread_inside_single_nested_or_not_and_the_setting_restored():
+    """droopstop.threads.single: one BLAS thread inside, also after an inner single() closed and
+    after an exception; the caller's setting afterwards."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+
+    from droopstop.threads import single
+
+    def blas():
+        return sorted({i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"})
+
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        outside = blas()
+        with single():
+            assert blas() == [1]
+            with single():
+                assert blas() == [1]
+            assert blas() == [1]  # the inner one did not restore the outer's setting
+        assert blas() == outside
+        with pytest.raises(ValueError), single():
+            raise ValueError("inside")
+        assert blas() == outside
+        with single():
+            assert blas() == [1]  # still works after an exception

@@ -467,8 +467,10 @@ class SwapOn(Method):
             c = system.damping.modal_coefficients(CONDITION_OF[status], om, B["index_s"])
             # no stop spring on the locked hinge: K = T^T K_h T = diag(omega_s^2), f = T^T (F_g - K_h o)
             f = T.T @ (m.F_g - m.K_h @ o)
-            got = system.method_cache[key] = (T, om, o, c, f, B["u"])
-        T, om, o, c, f, u = got
+            # the matrices too, so that every speed's phase shares them (the damping roots of C,
+            # an eigendecomposition, are then computed once per status; droopstop.kernel)
+            got = system.method_cache[key] = (T, om, o, c, f, B["u"], np.eye(len(om)), np.diag(c), np.diag(om**2))
+        T, om, o, c, f, u, M, C, K0 = got
         # the stop moment on the blade (positive nose-up), lambda = u . (K(Omega) w - F_g - F):
         # w = o + T x, F the physical load held over the step
         K = m.K_h if config.omega == 0 else m.K_h + config.omega * config.omega * m.K_G
@@ -488,21 +490,7 @@ class SwapOn(Method):
             inside=False,
             load_row=sign * u / kb,
         )
-        return Phase(
-            status,
-            np.eye(len(om)),
-            np.diag(c),
-            np.diag(om**2),
-            f,
-            T,
-            o,
-            [ev],
-            True,
-            stop,
-            omega=om,
-            c_diag=c,
-            reaction=reaction,
-        )
+        return Phase(status, M, C, K0, f, T, o, [ev], True, stop, omega=om, c_diag=c, reaction=reaction)
 
     def omega_max(self, system):
         # the modes with the hinge locked include the augmentation's (the highest that carries the

@@ -425,9 +425,9 @@ class KernelStep:
         cp = solver.checkpoint()
         done = False
         try:
-            with single():
+            with single():  # the new level's phases and plan: small matrices (droopstop.threads)
                 solver.set_config(config)
-            done = system.config == config and self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
+                done = system.config == config and self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
         except _FAILURES:
             done = False  # the reference path meets the same and reports it (RotorRun.advance)
         finally:
