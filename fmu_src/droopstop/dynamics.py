@@ -293,13 +293,27 @@ class ImpactSystem:
         """(kinetic, elastic, stop, gravity) [J] of physical state (w, v) in ``status``; 'elastic' is
         the strain energy plus, when rotating, the centrifugal potential 1/2 Omega^2 w^T K_G w at
         the current configuration's rotor speed."""
+        return self.energy_terms_at(self._energy_parts(w, v, status), w, self.config.omega)
+
+    def _energy_parts(self, w, v, status: int) -> tuple:
+        """(kinetic, strain, stop, gravity) [J]: the terms of :meth:`energy_terms` that do not
+        depend on the rotor speed."""
         m = self.model
         stop = self._stop_angle(status)
         st = 0.0 if stop is None else 0.5 * m.K_beta * float(m.hinge_angle(w) - stop) ** 2
-        el = float(m.strain_energy(w))
-        if self.config.omega != 0:
-            el += float(m.centrifugal_energy(w, self.config.omega))
-        return float(m.kinetic_energy(v)), el, st, float(m.gravity_energy(w))
+        return float(m.kinetic_energy(v)), float(m.strain_energy(w)), st, float(m.gravity_energy(w))
+
+    def mechanical_at(self, parts: tuple, w, omega: float) -> float:
+        """The mechanical energy [J] from :meth:`_energy_parts` at rotor speed ``omega`` [rad/s]."""
+        return mechanical(*self.energy_terms_at(parts, w, omega))
+
+    def energy_terms_at(self, parts: tuple, w, omega: float) -> tuple:
+        """:meth:`energy_terms` from its speed-independent ``parts`` (:meth:`_energy_parts`) at rotor
+        speed ``omega`` [rad/s] (a change of speed books the change of the centrifugal potential)."""
+        kinetic, el, st, gravity = parts
+        if omega != 0:
+            el += float(self.model.centrifugal_energy(w, omega))
+        return kinetic, el, st, gravity
 
     def _output_ops(self, status: int) -> dict:
         """Output operators of a phase in its own coordinates z = [x, v] (2 n_s,), precomputed once.

@@ -256,9 +256,10 @@ class ImpactSolver:
             config = Config(config.omega, config.droop, False)
         if config == old:
             return old
-        e_before = sys.mechanical_energy(w, wd, self.contact)
+        parts = sys._energy_parts(w, wd, self.contact)  # the same before and after: computed once
+        e_before = sys.mechanical_at(parts, w, old.omega)
         sys.set_config(config)
-        self.external_work += sys.mechanical_energy(w, wd, self.contact) - e_before
+        self.external_work += sys.mechanical_at(parts, w, config.omega) - e_before
         released = (self.contact == DROOP and not config.droop) or (self.contact == FLAP and not config.flap)
         if released:
             stop = "droop" if self.contact == DROOP else "flap"
