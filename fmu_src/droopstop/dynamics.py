@@ -27,6 +27,7 @@ from .methods import METHODS, get_method
 from .modal import ModalBasis, modes
 from .model import BladeModel, Condition
 from .phase import DROOP, FLAP, FREE, STATUS_NAMES, Config, Phase
+from .shared import lookup
 
 __all__ = [
     "FREE",
@@ -132,12 +133,7 @@ class ImpactSystem:
     def phases_of(self, config: Config) -> dict:
         table = self._phase_sets.get(config)
         if table is None:
-            shared = self.shared
-            table = None if shared is None else shared.get("phases", config)
-            if table is None:
-                table = {st: self._phase(st, config) for st in self.statuses}
-                if shared is not None:
-                    shared.put("phases", config, table)
+            table = lookup(self.shared, "phases", config, lambda: {st: self._phase(st, config) for st in self.statuses})
             self._phase_sets[config] = table
             if len(self._phase_sets) > self._config_cache_size:
                 self._phase_sets.popitem(last=False)
@@ -327,59 +323,57 @@ class ImpactSystem:
         ph = self.phases[status]
         cache = self._ops_cache
         ops = cache.get(ph.key)
-        if ops is None and self.shared is not None:
-            ops = self.shared.get("outputs", ph.key)
-            if ops is not None:
-                cache[ph.key] = ops
         if ops is None:
-            m = self.model
-            T, o, n = ph.T, ph.o, ph.n
-            ng = len(self.gauges)
-            # the rows that do not depend on the rotor speed, once per coordinates (a run-up makes a
-            # new configuration at every rotor-speed level)
-            skey = ("output_rows", ph.status, id(T), id(o))
-            st = self.method_cache.get(skey)
-            if st is None:
-                st = self.method_cache[skey] = {
-                    "refs": (T, o),
-                    "x": [m.e_beta @ T, m.tip_row @ T, self.strain_rows @ T, self.root_row @ T],
-                    "FgT": T.T @ m.F_g,
-                    "v": np.vstack([m.e_beta @ T, m.tip_row @ T]),
-                    "MT": T.T @ m.M @ T,
-                    "off": [[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [self.root_row @ o, 0.0, m.F_g @ o]],
-                }
-            # the potential of the elastic forces: strain energy and, rotating, the centrifugal one
-            Kp = m.K_rot(Condition.HINGED, self.config.omega)
-            on_x = np.vstack(st["x"] + [T.T @ (Kp @ o), st["FgT"]])
-            so = st["off"]
-            off = [so[0], so[1], so[2] + [0.0, 0.0]]
-            # L = [[on_x, 0], [0, on_v], ([reaction row, 0]), [T^T Kp T, 0], [0, T^T M T]]
-            nx, nr = len(on_x), int(ph.reaction is not None)
-            L = np.zeros((nx + 2 + nr + 2 * n, 2 * n))
-            L[:nx, :n] = on_x
-            L[nx : nx + 2, n:] = st["v"]
-            if nr:
-                L[nx + 2, :n] = ph.reaction[0]
-                off.append([ph.reaction[1]])
-            L[nx + 2 + nr : nx + 2 + nr + n, :n] = T.T @ Kp @ T
-            L[nx + 2 + nr + n :, n:] = st["MT"]
-            off = np.concatenate(off)
-            ops = {
-                "L": np.ascontiguousarray(L),
-                "off": off,
-                "off_list": off.tolist(),
-                "ng": ng,
-                "nl": len(off),
-                "n": n,
-                "oKo": float(o @ Kp @ o),
-                "stop": self._stop_angle(status),
-                "reaction_load": None if ph.reaction is None else ph.reaction[2],
-            }
-            cache[ph.key] = ops
-            if self.shared is not None:
-                self.shared.put("outputs", ph.key, ops)
+            ops = cache[ph.key] = lookup(self.shared, "outputs", ph.key, lambda: self._build_output_ops(ph, status))
             if len(cache) > 3 * self._config_cache_size:
                 cache.popitem(last=False)
+        return ops
+
+    def _build_output_ops(self, ph, status: int) -> dict:
+        """The output operators of phase ``ph`` (see :meth:`_output_ops`)."""
+        m = self.model
+        T, o, n = ph.T, ph.o, ph.n
+        ng = len(self.gauges)
+        # the rows that do not depend on the rotor speed, once per coordinates (a run-up makes a
+        # new configuration at every rotor-speed level)
+        skey = ("output_rows", ph.status, id(T), id(o))
+        st = self.method_cache.get(skey)
+        if st is None:
+            st = self.method_cache[skey] = {
+                "refs": (T, o),
+                "x": [m.e_beta @ T, m.tip_row @ T, self.strain_rows @ T, self.root_row @ T],
+                "FgT": T.T @ m.F_g,
+                "v": np.vstack([m.e_beta @ T, m.tip_row @ T]),
+                "MT": T.T @ m.M @ T,
+                "off": [[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [self.root_row @ o, 0.0, m.F_g @ o]],
+            }
+        # the potential of the elastic forces: strain energy and, rotating, the centrifugal one
+        Kp = m.K_rot(Condition.HINGED, self.config.omega)
+        on_x = np.vstack(st["x"] + [T.T @ (Kp @ o), st["FgT"]])
+        so = st["off"]
+        off = [so[0], so[1], so[2] + [0.0, 0.0]]
+        # L = [[on_x, 0], [0, on_v], ([reaction row, 0]), [T^T Kp T, 0], [0, T^T M T]]
+        nx, nr = len(on_x), int(ph.reaction is not None)
+        L = np.zeros((nx + 2 + nr + 2 * n, 2 * n))
+        L[:nx, :n] = on_x
+        L[nx : nx + 2, n:] = st["v"]
+        if nr:
+            L[nx + 2, :n] = ph.reaction[0]
+            off.append([ph.reaction[1]])
+        L[nx + 2 + nr : nx + 2 + nr + n, :n] = T.T @ Kp @ T
+        L[nx + 2 + nr + n :, n:] = st["MT"]
+        off = np.concatenate(off)
+        ops = {
+            "L": np.ascontiguousarray(L),
+            "off": off,
+            "off_list": off.tolist(),
+            "ng": ng,
+            "nl": len(off),
+            "n": n,
+            "oKo": float(o @ Kp @ o),
+            "stop": self._stop_angle(status),
+            "reaction_load": None if ph.reaction is None else ph.reaction[2],
+        }
         return ops
 
     def batch_outputs(self, status: int, X: np.ndarray, V: np.ndarray, loads: np.ndarray | None = None) -> dict:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-__all__ = ["Store", "store_for", "clear"]
+__all__ = ["Store", "store_for", "clear", "lookup"]
 
 #: entries per table of one store, and stores per process (oldest dropped first)
 TABLE_SIZE = 1024
@@ -46,6 +46,17 @@ class Store:
 
 
 _STORES: OrderedDict = OrderedDict()
+
+
+def lookup(store: Store | None, table: str, key, build):
+    """The operator ``key`` of ``table``: the one an identical unit put into ``store``, else
+    ``build()``, put there for the next ones (``store`` None: sharing is off, it is built)."""
+    if store is None:
+        return build()
+    value = store.get(table, key)
+    if value is None:
+        value = store.put(table, key, build())
+    return value
 
 
 def store_for(fingerprint) -> Store | None:

@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..shared import lookup
 from ..threads import single
 
 __all__ = ["load", "status", "KernelStep", "SOURCE", "library_name", "compile_to", "reset"]
@@ -275,20 +276,25 @@ class KernelStep:
         got = self._statics[key] = {"fields": fields, "_keep": (ph.T, ph.o, buf, ints)}
         return got
 
+    def _keep(self, key, plan):
+        """Put ``plan`` into this unit's own table of plans (the oldest dropped beyond 64)."""
+        if len(self._plans) > 64:
+            self._plans.pop(next(iter(self._plans)))
+        self._plans[key] = plan
+        return plan
+
     def _plan(self, contact: int, h: float, has_load: bool):
         """The plan (ds_plan) of steps of size h in ``contact``: the phase, its one-step operator
         (NewmarkSolver._operator, shared with the reference), events, output operators."""
+        key = (self.system.phases[contact].key, h, has_load)
+        shared = getattr(self.solver, "shared", None)
+        return self._keep(key, lookup(shared, "plans", key, lambda: self._build_plan(contact, h, has_load)))
+
+    def _build_plan(self, contact: int, h: float, has_load: bool):
         from ..solvers.newmark import _damping_root
 
         solver, system = self.solver, self.system
         ph = system.phases[contact]
-        key = (ph.key, h, has_load)
-        shared = getattr(solver, "shared", None)
-        if shared is not None:
-            plan = shared.get("plans", key)
-            if plan is not None:
-                self._plans[key] = plan
-                return plan
         n, N = ph.n, self.model.n_dof
         st = self._static(ph, has_load)
         A, B, c = solver._operator(contact, h)
@@ -342,22 +348,15 @@ class KernelStep:
         p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
         p.stop_angle = 0.0 if stop is None else stop
         work = np.zeros(11 * n + N + 6 * p.ns + 3 * max(1, p.n_ev))
-        plan = (ctypes.addressof(p), (p, (buf, st), work), _ptr(work), 3 * n)
-        if len(self._plans) > 64:
-            self._plans.pop(next(iter(self._plans)))
-        self._plans[key] = plan
-        if shared is not None:
-            shared.put("plans", key, plan)
-        return plan
+        return (ctypes.addressof(p), (p, (buf, st), work), _ptr(work), 3 * n)
 
     def _stacked(self, base, contact: int, h: float, has_load: bool, m: int):
         """The plan of ``base`` with the stacked operator of m steps (NewmarkSolver._block_ops and
         _held_rows: the reference's own rows, shared with it)."""
         solver = self.solver
         key = (self.system.phases[contact].key, h, has_load, m)
-        shared = getattr(solver, "shared", None)
-        plan = None if shared is None else shared.get("plans", key)
-        if plan is None:
+
+        def build():
             op = solver._block_ops(contact, h, m)
             W, w, _, n_u = op[:4]
             arrays = {"W": W, "w": w}
@@ -367,13 +366,9 @@ class KernelStep:
             p = _Plan.from_buffer_copy(base[1][0])
             p.W, p.w, p.H, p.m, p.r, p.n_u = fields["W"], fields["w"], fields.get("H"), m, len(W), n_u
             work = np.zeros(len(base[1][2]) + len(W))
-            plan = (ctypes.addressof(p), (p, (base[1][1], buf), work), _ptr(work), base[3])
-            if shared is not None:
-                shared.put("plans", key, plan)
-        if len(self._plans) > 64:
-            self._plans.pop(next(iter(self._plans)))
-        self._plans[key] = plan
-        return plan
+            return (ctypes.addressof(p), (p, (base[1][1], buf), work), _ptr(work), base[3])
+
+        return self._keep(key, lookup(getattr(solver, "shared", None), "plans", key, build))
 
     # ------------------------------------------------------------------ the step
     def step(self, t_end: float, inp) -> bool:

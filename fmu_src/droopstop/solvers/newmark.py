@@ -32,6 +32,7 @@ from scipy.linalg.lapack import dgetrf, dgetrs
 
 from ..events import fired, first_hit, gap, hermite_dip, inside_hit, locate
 from ..phase import FREE
+from ..shared import lookup
 from .base import RUNNING, ImpactSolver
 
 __all__ = ["NewmarkSolver"]
@@ -211,13 +212,16 @@ class NewmarkSolver(ImpactSolver):
     def _operator(self, status: int, h: float, cache: bool = True):
         """(A (3n,3n), B (3n,n), c (3n,)) of one Newmark step of size h in ``status``."""
         ph = self.system.phases[status]
-        op = self._ops.hit((ph.key, h))
-        if op is not None:
-            return op
-        if self.shared is not None:
-            op = self.shared.get("ops", (ph.key, h))
-            if op is not None:
-                return self._ops.put((ph.key, h), op) if cache else op
+        key = (ph.key, h)
+        op = self._ops.hit(key)
+        if op is None:
+            op = lookup(self.shared, "ops", key, lambda: self._build_operator(ph, h))
+            if cache:
+                self._ops.put(key, op)
+        return op
+
+    def _build_operator(self, ph, h: float):
+        """(A, B, c) of :meth:`_operator` for phase ``ph`` and step ``h`` [s] (one factorisation)."""
         n = ph.n
         M, C, K = ph.M, ph.C, ph.K
         Keff = M + 0.5 * h * C + 0.25 * h * h * K
@@ -249,10 +253,7 @@ class NewmarkSolver(ImpactSolver):
         A[:n, n : 2 * n] = h * eye + 0.25 * h * h * G_v
         A[:n, 2 * n :] = 0.25 * h * h * (eye + G_a)
         B = np.vstack([0.25 * h * h * Kinv, 0.5 * h * Kinv, Kinv])
-        op = (A, B, B @ ph.f)
-        if self.shared is not None:
-            self.shared.put("ops", (ph.key, h), op)
-        return self._ops.put((ph.key, h), op) if cache else op
+        return A, B, B @ ph.f
 
     def _trial(self, status, z0, t0, h, cache=True):
         """Newmark step of size h from z0: the cached operator for regular steps, the direct formula
@@ -302,17 +303,16 @@ class NewmarkSolver(ImpactSolver):
         of m constant-load steps of size h."""
         key = (self.system.phases[status].key, h)
         pw = self._pows.hit(key)
-        if pw is None and self.shared is not None:
-            pw = self.shared.get("pows", key)
-            if pw is not None:
-                self._pows.put(key, pw)
         if pw is None:
-            A, _, c = self._operator(status, h)
-            size = A.shape[0]
-            pw = self._pows.put(key, [np.empty((BLOCK, size, size)), np.empty((BLOCK, size)), 1, A, c, None, 0])
-            pw[0][0], pw[1][0] = A, c
-            if self.shared is not None:
-                self.shared.put("pows", key, pw)
+
+            def build():
+                A, _, c = self._operator(status, h)
+                size = A.shape[0]
+                new = [np.empty((BLOCK, size, size)), np.empty((BLOCK, size)), 1, A, c, None, 0]
+                new[0][0], new[1][0] = A, c
+                return new
+
+            pw = self._pows.put(key, lookup(self.shared, "pows", key, build))
         P, S, built, A, c = pw[:5]
         for k in range(built, m):
             P[k] = A @ P[k - 1]
@@ -348,13 +348,15 @@ class NewmarkSolver(ImpactSolver):
         that the dissipation of the block h sum_k vbar_k^T C vbar_k is u . u (n_u rows); then z_m.
         """
         ph = self.system.phases[status]
-        op = self._fast.hit((ph.key, h, m))
-        if op is not None:
-            return op
-        if self.shared is not None:
-            op = self.shared.get("fast", (ph.key, h, m))
-            if op is not None:
-                return self._fast.put((ph.key, h, m), op)
+        key = (ph.key, h, m)
+        op = self._fast.hit(key)
+        if op is None:
+            op = self._fast.put(key, lookup(self.shared, "fast", key, lambda: self._build_block_ops(status, h, m)))
+        return op
+
+    def _build_block_ops(self, status: int, h: float, m: int) -> list:
+        """The stacked operator of :meth:`_block_ops`."""
+        ph = self.system.phases[status]
         n = ph.n
         P, S = self._powers(status, h, m)
         size = 3 * n
@@ -371,10 +373,7 @@ class NewmarkSolver(ImpactSolver):
         offs.append(Sk[-1])
         W = np.ascontiguousarray(_block_rows(ph, Pk, Lt))
         # the damping root is kept for the held-load rows, built when a held load first needs them
-        op = [W, np.concatenate(offs), len(ph.events), n_u, Lt, None]
-        if self.shared is not None:
-            self.shared.put("fast", (ph.key, h, m), op)
-        return self._fast.put((ph.key, h, m), op)
+        return [W, np.concatenate(offs), len(ph.events), n_u, Lt, None]
 
     def _held_rows(self, op, status, h, m):
         """R B with R B g the contribution of a held generalised load g (particular part c_g = B g
