@@ -147,8 +147,8 @@ def validate_parameters(values: dict) -> tuple[dict, list]:
     return clean, warnings
 
 
-#: the outputs taken as they are from the library's record (OutputSpec.record): (FMI name, key, index)
-#: (FMI name, record key or None, index or None) in the order of OUTPUTS; None: the unit's own
+#: (FMI name, record key or None, index or None) in the order of OUTPUTS (OutputSpec.record); a key
+#: None: an output of the unit's own state (fmi_outputs)
 _FROM_RECORD = tuple(
     (o.name, o.record.split("[")[0], int(o.record[o.record.index("[") + 1 : -1]) if "[" in o.record else None)
     if o.record

@@ -198,9 +198,6 @@ def _pack(arrays: dict):
 #: what building a plan or applying a configuration may raise: the step is declined and the
 #: reference path, which catches these, reports them as a failed step
 _FAILURES = (ValueError, FloatingPointError, ArithmeticError, np.linalg.LinAlgError)
-_PLAN_FIELDS = {f[0] for f in _Plan._fields_}
-#: the fields a plan without a held load leaves NULL
-_HELD_FIELDS = {"KGT", "KGo", "ST", "S1T", "S1o", "STdr", "radii", "twist_shape"}
 
 
 class KernelStep:
@@ -332,9 +329,8 @@ class KernelStep:
             has_aero=int(aero is not None and has_load), nl=ops["nl"], ng=ops["ng"], oKo=ops["oKo"],
             K_beta=self.model.K_beta,
         )  # fmt: skip
-        for name, value in fields.items():
-            if name in _PLAN_FIELDS and (has_load or name not in _HELD_FIELDS):
-                setattr(p, name, value)
+        for name, value in fields.items():  # (the held load's fields only in a plan that has one)
+            setattr(p, name, value)
         if p.has_aero:
             af = aero.airfoil
             p.ns = aero.n_stations
@@ -342,8 +338,6 @@ class KernelStep:
             p.lift_slope, p.cd0, p.drag_rise = af.lift_slope, af.cd0, af.drag_rise
             p.sin_stall, p.sin_hi = af.sin_stall, math.sin(af.stall_angle + af.stall_width)
             p.plate_normal = af.plate_normal
-        else:
-            p.ST = p.S1T = p.S1o = p.STdr = p.radii = p.twist_shape = None
         stop = ops["stop"]
         p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
         p.stop_angle = 0.0 if stop is None else stop

@@ -17,9 +17,11 @@
  *       g . (x_m - x_0)
  *   outputs of z_m                      L [x, v] + off and the quadratic forms (ImpactSystem.outputs)
  *
- * The steps are taken one by one: the plan is the one-step operator of (phase, h), which a new
- * rotor-speed level rebuilds in microseconds, where the reference's stacked m-step operator
- * (powers of A) costs a fraction of a millisecond per level even compiled.
+ * On a turning rotor the steps are taken one by one: the plan is the one-step operator of
+ * (phase, h), which a new rotor-speed level rebuilds in microseconds, where the reference's stacked
+ * m-step operator (powers of A) costs a fraction of a millisecond per level.  On a parked rotor,
+ * whose configuration lasts, the plan carries that stacked operator (W below) and the m steps are
+ * one product, the reference's own arithmetic.
  *
  * Returns 1 and writes z1, f, out, books when the step is event-free and finite; returns 0 and
  * writes nothing the caller keeps when it is not (the caller then takes the reference path from
@@ -231,13 +233,7 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
             rhs[i] = p->fc[i] - dot(p->C + (long)i * n, v0, n) - dot(p->K + (long)i * n, x0, n) + g[i];
         for (int i = 0; i < n; i++) za[2 * n + i] = p->has_minv ? dot(p->Minv + (long)i * n, rhs, n) : rhs[i];
     }
-    /* the constant part of every step: c + B g */
-    for (int i = 0; i < s; i++) bg[i] = p->has_load ? p->c[i] + dot(p->B + (long)i * n, g, n) : p->c[i];
-    for (int e = 0; e < n_ev; e++) {
-        lo[e] = (p->loaded[e] && p->has_load) ? dot(p->lrow + (long)e * N, fl, N) : 0.0;
-        gp[e] = dot(p->E + (long)e * n, za, n) + p->eoff[e] + lo[e];
-        dp[e] = dot(p->E + (long)e * n, za + n, n);
-    }
+    for (int e = 0; e < n_ev; e++) lo[e] = (p->loaded[e] && p->has_load) ? dot(p->lrow + (long)e * N, fl, N) : 0.0;
     double diss = 0.0;
     double *zn;
     if (p->W) {
@@ -268,6 +264,12 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
         double *zc = za;
         const double h = p->h, h2 = 0.5 * h, h4 = 0.25 * h * h;
         zn = zb;
+        /* the constant part of every step's acceleration rows, c_a + B_a g, and the gaps before */
+        for (int i = 2 * n; i < s; i++) bg[i] = p->has_load ? p->c[i] + dot(p->B + (long)i * n, g, n) : p->c[i];
+        for (int e = 0; e < n_ev; e++) {
+            gp[e] = dot(p->E + (long)e * n, za, n) + p->eoff[e] + lo[e];
+            dp[e] = dot(p->E + (long)e * n, za + n, n);
+        }
         for (int k = 1; k <= m; k++) {
             /* the acceleration rows of A (the Newmark solve), then the two Newmark updates:
              * a third of the products of z1 = A z0 + c + B g */
