@@ -232,7 +232,7 @@ class ImpactSystem:
 
     def _phase_static(self, status: int, config: Config) -> Phase:
         scheme = self.scheme
-        if scheme.phase_uses_speed:
+        if scheme.phase_uses_speed(status):
             return scheme.phase(self, status, config)
         # the same for every rotor speed (only the extended stops change its events): built once
         # per status and stops, not once per rotor-speed level (a run-up makes 60 of them)

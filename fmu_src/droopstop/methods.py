@@ -183,9 +183,10 @@ class Method:
     refusal = ""
     #: the order in which the method is recommended when another is refused (lower first; 9: never)
     preference = 9
-    #: :meth:`phase` depends on the configuration's rotor speed (else the system builds it once per
-    #: status and extended stops, and adds the centrifugal terms per speed)
-    phase_uses_speed = False
+    def phase_uses_speed(self, status: int) -> bool:
+        """:meth:`phase` of ``status`` depends on the configuration's rotor speed (else the system
+        builds it once per status and extended stops, and adds the centrifugal terms per speed)."""
+        return False
 
     # ------------------------------------------------------------------ phases
     def phase(self, system, status: int, config) -> Phase:  # pragma: no cover - abstract
@@ -359,7 +360,6 @@ class SwapOn(Method):
     energy_guard = True
     preference = 0
     augmentation = 3
-    phase_uses_speed = True  # the stop moment's row u . K(Omega)
 
     def basis(self, system) -> dict:
         """The shared basis and its two mode sets, built once per system (module docstring).
@@ -427,36 +427,22 @@ class SwapOn(Method):
         system.method_cache["craig_bampton"] = got
         return got
 
+    def phase_uses_speed(self, status):
+        return status != FREE  # on a stop, the stop moment's row u . K(Omega)
+
     def phase(self, system, status, config):
         m = system.model
         if status == FREE:
-            # the same at every rotor speed: built once per extended stops
-            key = ("swap_on_free", config.droop, config.flap)
-            got = system.method_cache.get(key)
-            if got is None:
-                B = self.basis(system)
-                T, om = B["Tf"], B["omega_f"]
-                c = system.damping.modal_coefficients(Condition.HINGED, om, B["index_f"])
-                zero = np.zeros(m.n_dof)
-                # contacts are exact switches: no 'inside the stop' rule; a contact is located at a
-                # penetration of CONTACT_MARGIN, so that a blade just released (beta = beta_stop to
-                # round-off, rate and acceleration zero) does not touch the stop again at once
-                events = system._events(status, T, zero, config, margin=CONTACT_MARGIN, inside=False)
-                got = system.method_cache[key] = Phase(
-                    FREE,
-                    np.eye(len(om)),
-                    np.diag(c),
-                    np.diag(om**2),
-                    T.T @ m.F_g,
-                    T,
-                    zero,
-                    events,
-                    True,
-                    None,
-                    omega=om,
-                    c_diag=c,
-                )
-            return got
+            B = self.basis(system)
+            T, om = B["Tf"], B["omega_f"]
+            c = system.damping.modal_coefficients(Condition.HINGED, om, B["index_f"])
+            zero = np.zeros(m.n_dof)
+            # contacts are exact switches: no 'inside the stop' rule; a contact is located at a
+            # penetration of CONTACT_MARGIN, so that a blade just released (beta = beta_stop to
+            # round-off, rate and acceleration zero) does not touch the stop again at once
+            events = system._events(status, T, zero, config, margin=CONTACT_MARGIN, inside=False)
+            return Phase(FREE, np.eye(len(om)), np.diag(c), np.diag(om**2), T.T @ m.F_g, T, zero, events, True,
+                         None, omega=om, c_diag=c)  # fmt: skip
         stop = system._stop_angle(status)
         key = ("swap_on_stop", status)
         got = system.method_cache.get(key)
@@ -480,16 +466,8 @@ class SwapOn(Method):
         # flap stop's rises through zero (g in radians of an equivalent spring K_beta)
         sign = 1.0 if status == DROOP else -1.0
         kb = m.K_beta
-        ev = GapEvent(
-            -sign * row / kb,
-            -sign * off / kb,
-            False,
-            FREE,
-            "release",
-            "droop" if status == DROOP else "flap",
-            inside=False,
-            load_row=sign * u / kb,
-        )
+        ev = GapEvent(-sign * row / kb, -sign * off / kb, False, FREE, "release",
+                      "droop" if status == DROOP else "flap", inside=False, load_row=sign * u / kb)  # fmt: skip
         return Phase(status, M, C, K0, f, T, o, [ev], True, stop, omega=om, c_diag=c, reaction=reaction)
 
     def omega_max(self, system):
