@@ -46,11 +46,11 @@ import numpy as np
 from ..shared import lookup
 from ..threads import single
 
-__all__ = ["load", "status", "KernelStep", "SOURCE", "library_name", "compile_to", "reset"]
+__all__ = ["load", "status", "KernelStep", "Locator", "locator", "SOURCE", "library_name", "compile_to", "reset"]
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 5
+VERSION = 6
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -121,12 +121,12 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("DROOPSTOP_CACHE") or Path.home() / ".cache" / "droopstop")
 
 
-_STATE = {"lib": None, "tried": False, "why": ""}
+_STATE = {"lib": None, "tried": False, "why": "", "loc": None, "loc_tried": False}
 
 
 def reset() -> None:
     """Forget the loaded kernel (the next :func:`load` looks again; for tests)."""
-    _STATE.update(lib=None, tried=False, why="")
+    _STATE.update(lib=None, tried=False, why="", loc=None, loc_tried=False)
 
 
 def _open(path: Path):
@@ -136,6 +136,10 @@ def _open(path: Path):
     lib.ds_step.restype = ctypes.c_int
     # addresses as plain integers: converting arrays to ctypes pointers costs more than the step
     lib.ds_step.argtypes = [ctypes.c_void_p] * 9 + [ctypes.c_int]
+    lib.ds_first_event.restype = ctypes.c_int
+    lib.ds_first_event.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 7
+    lib.ds_dot.restype = ctypes.c_double
+    lib.ds_dot.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     return lib
 
 
@@ -513,3 +517,166 @@ class KernelStep:
             "root_moment": o[6],
             "strain": o[NOUT : NOUT + ng],
         }
+
+
+# ---------------------------------------------------------------------------------- event location
+class _LocPhase(ctypes.Structure):
+    _fields_ = (
+        [("n", ctypes.c_int), ("n_ev", ctypes.c_int), ("diagonal", ctypes.c_int), ("omega_max", ctypes.c_double)]
+        + [(k, _D) for k in ("M", "C", "K", "c_diag", "k_diag", "f", "E", "eoff", "falling", "inside", "loaded")]
+        + [(k, ctypes.c_void_p) for k in ("brentq", "getrf", "getrs", "ddot", "dgemv")]
+    )
+
+
+#: the C signatures step.c calls them with (Cython's names for the types spelled out)
+_SIGNATURES = {
+    ("scipy.optimize.cython_optimize._zeros", "brentq"): "double (callback_type, double, double, void *, double, "
+    "double, int, zeros_full_output *)",
+    ("scipy.linalg.cython_lapack", "dgetrf"): "void (int *, int *, d *, int *, int *, int *)",
+    ("scipy.linalg.cython_lapack", "dgetrs"): "void (char *, int *, int *, d *, int *, int *, d *, int *, int *)",
+    ("scipy.linalg.cython_blas", "ddot"): "d (int *, d *, int *, d *, int *)",
+    ("scipy.linalg.cython_blas", "dgemv"): "void (char *, int *, int *, d *, d *, int *, d *, int *, d *, d *, int *)",
+}
+
+
+def _unmangle(match) -> str:
+    """A Cython type name without its module: __pyx_t_<len><part>_..._<name> -> <name>."""
+    s, i = match.group(0)[len("__pyx_t_") :], 0
+    while i < len(s) and s[i].isdigit():
+        j = i
+        while s[j].isdigit():
+            j += 1
+        i = j + int(s[i:j]) + 1  # the part, then "_"
+    return s[i:]
+
+
+def _scipy_function(module: str, name: str) -> int:
+    """The address of scipy's C-level ``name`` (exported to Cython in ``module.__pyx_capi__``);
+    OSError when it is missing or its signature is not the one step.c calls."""
+    import importlib
+    import re
+
+    try:
+        capsule = importlib.import_module(module).__pyx_capi__[name]
+    except (ImportError, AttributeError, KeyError) as exc:
+        raise OSError(f"scipy does not export {module}.{name} to C ({exc!r})") from None
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    get_ptr = ctypes.pythonapi.PyCapsule_GetPointer
+    get_ptr.restype, get_ptr.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+    cname = get_name(capsule)
+    plain = re.sub(r"__pyx_t_\w+", _unmangle, cname.decode())
+    want = _SIGNATURES[(module, name)]
+    if plain != want:
+        raise OSError(f"{module}.{name} has the signature {plain!r}, not {want!r}")
+    return get_ptr(capsule, cname)
+
+
+#: :meth:`Locator.first_event` declined the step (the reference locates the event)
+DECLINED = object()
+
+
+class Locator:
+    """The compiled :meth:`~droopstop.solvers.newmark.NewmarkSolver._first_event` (ds_first_event):
+    the earliest event of one Newmark step, located by scipy's own brentq on the direct sub-step
+    map, with the reference's rules (droopstop.events).  Stateless: one per process."""
+
+    def __init__(self, lib):
+        self._call = lib.ds_first_event
+        self._fns = [_scipy_function(m, n) for m, n in _SIGNATURES]
+        self.numpy_bits = self._reproduces_numpy(lib)
+        self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
+        self._h_star = ctypes.c_double()
+        self._counts = (ctypes.c_int * 1)()
+        self._out_addr = (ctypes.addressof(self._h_star), ctypes.addressof(self._counts))
+
+    def _reproduces_numpy(self, lib) -> bool:
+        """Whether scipy's ddot reproduces numpy's "@" here, bit for bit, on fixed vectors of 1 to 40
+        terms (it does wherever this was measured: the same OpenBLAS kernels).  When it does not,
+        the located events agree with the reference to round-off only (logged once)."""
+        st = _LocPhase()
+        st.ddot = self._fns[3]
+        rng = np.random.default_rng(15)
+        pairs = [(rng.standard_normal(k), rng.standard_normal(k)) for k in range(1, 41) for _ in range(4)]
+        at = ctypes.addressof(st)
+        same = all(lib.ds_dot(at, a.ctypes.data, b.ctypes.data, len(a)) == float(a @ b) for a, b in pairs)
+        if not same:
+            LOG.info("scipy's ddot does not reproduce numpy's here: events located to round-off, not bit for bit")
+        return same
+
+    def _phase(self, ph):
+        got = self._phases.get(id(ph))
+        if got is not None and got[1][2] is ph:
+            return got[0]
+        if ph.diagonal and ph.omega is None:
+            return None  # (no such phase is built; the reference would not know its stiffness either)
+        n = ph.n
+        arrays = {"f": ph.f, "eoff": [ev.off for ev in ph.events] or [0.0]}
+        if ph.diagonal:
+            arrays["c_diag"], arrays["k_diag"] = ph.c_diag, ph.omega * ph.omega  # as NewmarkSolver._direct
+        buf, fields = _pack(arrays)
+        # the matrices and the event rows of the products: the reference's own arrays (their
+        # addresses' alignment can decide a BLAS kernel's order of summation, step.c's dot1)
+        own = [_c(ev.row) for ev in ph.events] or [np.zeros(n)]
+        if not ph.diagonal:
+            own += [_c(ph.M), _c(ph.C), _c(ph.K)]
+            fields["M"], fields["C"], fields["K"] = (_ptr(a) for a in own[-3:])
+        rows = (ctypes.c_void_p * len(ph.events or [0]))(*(_ptr(a) for a in own[: max(1, len(ph.events))]))
+        fields["E"] = ctypes.addressof(rows)
+        ints = {
+            "falling": _c([int(ev.falling) for ev in ph.events] or [0], np.intc),
+            "inside": _c([int(ev.inside) for ev in ph.events] or [0], np.intc),
+            "loaded": _c([int(ev.load_row is not None) for ev in ph.events] or [0], np.intc),
+        }
+        fields.update({k: _ptr(a) for k, a in ints.items()})
+        omega_max = float(ph.omega.max()) if ph.diagonal else -1.0
+        st = _LocPhase(n=n, n_ev=len(ph.events), diagonal=int(ph.diagonal), omega_max=omega_max)
+        for name, value in fields.items():
+            setattr(st, name, value)
+        st.brentq, st.getrf, st.getrs, st.ddot, st.dgemv = self._fns
+        if len(self._phases) > 64:
+            self._phases.pop(next(iter(self._phases)))
+        self._phases[id(ph)] = (ctypes.addressof(st), (st, (buf, ints, own, rows), ph))
+        return self._phases[id(ph)][0]
+
+    def first_event(self, solver, ph, z0, z1, h: float):
+        """(event, h*, z*, None), None (no event in the step) or DECLINED, for the step of size h
+        [s] from z0 to z1 ((3n,) each) of ``solver`` in phase ``ph`` (no external loads)."""
+        addr = self._phase(ph)
+        if addr is None or z1.dtype != np.float64 or not (z0.flags.c_contiguous and z1.flags.c_contiguous):
+            return DECLINED
+        n = ph.n
+        g = solver._held(ph)
+        if g is not None and (g.dtype != np.float64 or not g.flags.c_contiguous):
+            g = _c(g)
+        lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
+        work = np.empty(11 * n + n * n + 14)  # z* (3n), then the sub-step's work (8n + n^2 + 12)
+        ipiv = np.empty(max(1, n), np.intc)
+        a_h, a_counts = self._out_addr
+        with single():  # getrf/getrs: small matrices (droopstop.threads)
+            k = self._call(
+                addr, z0.ctypes.data, z1.ctypes.data, h, None if g is None else g.ctypes.data, lo.ctypes.data,
+                work.ctypes.data, a_h, work.ctypes.data + 8 * (3 * n + 2), ipiv.ctypes.data, a_counts,
+            )  # fmt: skip
+        solver.n_factorizations += self._counts[0]
+        if k == -2:
+            return DECLINED
+        if k < 0:
+            return None
+        return ph.events[k], self._h_star.value, work[: 3 * n], None
+
+
+def locator():
+    """The process's :class:`Locator`, or None (the reference locates events): None with
+    ``DROOPSTOP_KERNEL=reference``, without the compiled kernel, or when scipy does not export
+    brentq, getrf and getrs to C (one logged warning)."""
+    if _STATE["loc_tried"]:
+        return _STATE["loc"]
+    lib = load()
+    _STATE["loc_tried"] = True
+    if lib is not None:
+        try:
+            _STATE["loc"] = Locator(lib)
+        except OSError as exc:
+            LOG.warning("the compiled event location is not available (%s); the numpy reference locates events", exc)
+    return _STATE["loc"]

@@ -32,7 +32,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 5
+#define DS_KERNEL_VERSION 6
 
 typedef struct {
     /* sizes */
@@ -101,7 +101,9 @@ static double dot(const double *a, const double *b, int n)
     return (s0 + s1) + (s2 + s3);
 }
 
-static int hermite_dip(double g0, double g1, double d0, double d1, int falling)
+/* droopstop.events.hermite_dip: the parameter s in (0, 1) of the interpolant's extremum towards
+ * the event side, or -1 when there is none */
+static double hermite_dip_at(double g0, double g1, double d0, double d1, int falling)
 {
     double a = 6 * g0 + 3 * d0 - 6 * g1 + 3 * d1;
     double b = -6 * g0 - 4 * d0 + 6 * g1 - 2 * d1;
@@ -128,11 +130,16 @@ static int hermite_dip(double g0, double g1, double d0, double d1, int falling)
             if ((falling && curv > 0) || (!falling && curv < 0)) {
                 double p = (2 * pow(s, 3) - 3 * pow(s, 2) + 1) * g0 + (pow(s, 3) - 2 * pow(s, 2) + s) * d0 +
                            (-2 * pow(s, 3) + 3 * pow(s, 2)) * g1 + (pow(s, 3) - pow(s, 2)) * d1;
-                if ((falling && p <= 0) || (!falling && p > 0)) return 1;
+                if ((falling && p <= 0) || (!falling && p > 0)) return s;
             }
         }
     }
-    return 0;
+    return -1.0;
+}
+
+static int hermite_dip(double g0, double g1, double d0, double d1, int falling)
+{
+    return hermite_dip_at(g0, g1, d0, d1, falling) >= 0.0;
 }
 
 /* droopstop.events.first_hit for one step, gap and rate gp, dp before and g, d after it:
@@ -335,4 +342,245 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     books[0] = diss;
     books[1] = work_ext;
     return 1;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Event location inside one Newmark step: droopstop.solvers.newmark.NewmarkSolver._first_event
+ * and _locate, for a phase without external loads (a held load is constant over the step).
+ *
+ * The sub-step map from z0 is the direct Newmark step of size s (NewmarkSolver._direct):
+ *
+ *   (M + s/2 C + s^2/4 K) a1 = f + g - C (v0 + s/2 a0) - K (x0 + s v0 + s^2/4 a0)
+ *   v1 = v0 + s/2 (a0 + a1),   x1 = x0 + s v0 + s^2/4 (a0 + a1)
+ *
+ * (elementwise for a diagonal phase, M = I; otherwise factorised by LAPACK's getrf/getrs, the
+ * routines scipy.linalg.lu_factor/lu_solve call), except at s = h, the full step, whose state z1
+ * the caller computed as the reference does.  An event's root is found by scipy's own brentq (the C
+ * routine scipy.optimize.brentq wraps, through scipy.optimize.cython_optimize), with the
+ * reference's tolerances, bracket shrink and nudges (droopstop.events.locate).  Python passes the
+ * addresses of brentq, getrf and getrs: this file still needs no headers and no link to anything.
+ * --------------------------------------------------------------------------------------------- */
+typedef double (*ds_fun)(double, void *);
+typedef struct { int funcalls, iterations, error_num; double root; } ds_zeros_out;
+typedef double (*ds_brentq)(ds_fun, double, double, void *, double, double, int, ds_zeros_out *);
+typedef void (*ds_getrf)(int *, int *, double *, int *, int *, int *);
+typedef void (*ds_getrs)(char *, int *, int *, double *, int *, int *, double *, int *, int *);
+typedef double (*ds_ddot)(int *, double *, int *, double *, int *);
+typedef void (*ds_dgemv)(char *, int *, int *, double *, double *, int *, double *, int *, double *, double *, int *);
+
+typedef struct {
+    int n, n_ev, diagonal;
+    double omega_max;                 /* diagonal: the largest natural frequency [rad/s]; < 0 none */
+    const double *M, *C, *K;          /* n x n (not diagonal) */
+    const double *c_diag, *k_diag;    /* n (diagonal): 2 zeta omega, omega^2 */
+    const double *f;                  /* n: constant generalised load */
+    const double *const *E;           /* n_ev rows (n each): the events' own arrays (see dot1) */
+    const double *eoff;               /* n_ev: gap offsets */
+    const int *falling, *inside, *loaded;
+    ds_brentq brentq;
+    ds_getrf getrf;
+    ds_getrs getrs;
+    ds_ddot ddot;
+    ds_dgemv dgemv;
+} ds_phase;
+
+/* the products of the location through the BLAS numpy's "@" calls (ddot; dgemv, as a row-major
+ * cblas_dgemv becomes): scipy's copy of OpenBLAS, whose kernels reproduce numpy's bit for bit
+ * (checked when the Locator is made), so a step's event is located with the reference's numbers.
+ * Some kernels (SSE2's) sum in an order that depends on the address's 16-byte alignment: the
+ * operands are the reference's own arrays (event rows, M, C, K, the states) or temporaries at
+ * 16-byte boundaries, as numpy allocates its own. */
+static double dot1(const ds_phase *ph, const double *a, const double *b, int n)
+{
+    int nn = n, one = 1;
+    return ph->ddot(&nn, (double *)a, &one, (double *)b, &one);
+}
+
+/* y = A x for a row-major n x n A (numpy's A @ x) */
+static void matvec(const ds_phase *ph, const double *A, const double *x, double *y, int n)
+{
+    int nn = n, one = 1;
+    double alpha = 1.0, beta = 0.0;
+    char trans = 'T';
+    ph->dgemv(&trans, &nn, &nn, &alpha, (double *)A, &nn, (double *)x, &one, &beta, y, &one);
+}
+
+double ds_dot(const ds_phase *ph, const double *a, const double *b, int n) { return dot1(ph, a, b, n); }
+
+typedef struct {
+    const ds_phase *ph;
+    const double *z0, *z1, *g, *lo;   /* g: held generalised load (n) or NULL; lo: event loads */
+    double h;                         /* the full step [s] */
+    double *zt, *keff, *rhs;          /* work: 3n, n x n, 3n (see ds_first_event) */
+    int *ipiv;
+    int e, rate;                      /* the event, and whether its rate (not its gap) is wanted */
+    int n_direct, fail;
+} ds_loc;
+
+
+
+/* the state after a step of size s from z0 (see above); NULL when the solve fails */
+static const double *sub_step(ds_loc *L, double s)
+{
+    const ds_phase *ph = L->ph;
+    const int n = ph->n;
+    const double *x0 = L->z0, *v0 = L->z0 + n, *a0 = L->z0 + 2 * n;
+    double *zt = L->zt, *a1 = zt + 2 * n;
+    if (s == L->h) return L->z1;
+    L->n_direct++;
+    const double hs = 0.5 * s, qs = 0.25 * s * s;
+    if (ph->diagonal) {
+        for (int i = 0; i < n; i++) {
+            double f1 = L->g ? ph->f[i] + L->g[i] : ph->f[i];
+            double c = ph->c_diag[i], k = ph->k_diag[i];
+            a1[i] = (f1 - c * (v0[i] + hs * a0[i]) - k * (x0[i] + s * v0[i] + qs * a0[i])) / (1.0 + hs * c + qs * k);
+        }
+    } else {
+        const int sn = (n + 1) / 2 * 2;
+        double *vt = L->rhs + 3 * sn, *xt = vt + sn; /* numpy's temporaries v0 + s/2 a0, x0 + ... */
+        for (int i = 0; i < n; i++) {
+            vt[i] = v0[i] + hs * a0[i];
+            xt[i] = x0[i] + s * v0[i] + qs * a0[i];
+        }
+        double *cv = L->rhs + sn, *kx = cv + sn;
+        matvec(ph, ph->C, vt, cv, n);
+        matvec(ph, ph->K, xt, kx, n);
+        for (int i = 0; i < n; i++) {
+            double f1 = L->g ? ph->f[i] + L->g[i] : ph->f[i];
+            L->rhs[i] = f1 - cv[i] - kx[i];
+            for (int j = 0; j < n; j++) /* column-major for LAPACK */
+                L->keff[(long)j * n + i] = ph->M[(long)i * n + j] + hs * ph->C[(long)i * n + j] + qs * ph->K[(long)i * n + j];
+        }
+        int nn = n, one = 1, info = 0;
+        char trans = 'N';
+        ph->getrf(&nn, &nn, L->keff, &nn, L->ipiv, &info);
+        if (info != 0) { L->fail = 1; return NULL; }
+        ph->getrs(&trans, &nn, &one, L->keff, &nn, L->ipiv, L->rhs, &nn, &info);
+        if (info != 0) { L->fail = 1; return NULL; }
+        memcpy(a1, L->rhs, sizeof(double) * n);
+    }
+    for (int i = 0; i < n; i++) {
+        double as = a0[i] + a1[i];
+        zt[n + i] = v0[i] + hs * as;
+        zt[i] = x0[i] + s * v0[i] + qs * as;
+    }
+    return zt;
+}
+
+/* the event's gap (or rate) after a sub-step s: the function brentq finds the root of */
+static double loc_fun(double s, void *arg)
+{
+    ds_loc *L = (ds_loc *)arg;
+    const ds_phase *ph = L->ph;
+    const int n = ph->n, e = L->e;
+    const double *z = s <= 0.0 ? L->z0 : sub_step(L, s);
+    if (z == NULL) return NAN;
+    const double *row = ph->E[e];
+    if (L->rate) return dot1(ph, row, z + n, n);
+    double g = dot1(ph, row, z, n) + ph->eoff[e];
+    return ph->loaded[e] ? g + L->lo[e] : g;
+}
+
+static int fired(int falling, double g0, double g1) { return falling ? (g0 > 0 && g1 <= 0) : (g0 <= 0 && g1 > 0); }
+
+#define DS_EPS 2.220446049250313e-16
+
+/* NewmarkSolver._locate with droopstop.events.locate (60 nudges): the sub-step in (lo, hi] where
+ * the event has happened; -1 on a failure (the caller declines: the reference meets it) */
+static double locate(ds_loc *L, int e, int rate, double lo, double hi)
+{
+    const ds_phase *ph = L->ph;
+    L->e = e;
+    L->rate = rate;
+    const int falling = rate ? 1 : ph->falling[e];
+    double g0 = loc_fun(0.0, L);
+    /* the sub-step map need not be monotone when stiff modes are unresolved: the first of 8
+     * sub-intervals where the event happened */
+    int resolved = ph->diagonal && ph->omega_max >= 0.0 && hi * ph->omega_max < 1.0;
+    if (!resolved)
+        for (int k = 1; k < 8; k++) {
+            double hk = lo + (hi - lo) * (double)k / 8;
+            if (fired(falling, g0, loc_fun(hk, L))) {
+                hi = hk;
+                break;
+            }
+        }
+    double g_hi = loc_fun(hi, L);
+    if (L->fail) return -1.0;
+    double big = hi < 1e-300 ? 1e-300 : hi;
+    double xtol = 1e-15 * big;
+    ds_zeros_out info = {0, 0, 0, 0.0};
+    double r = ph->brentq(loc_fun, lo, hi, L, xtol, 4 * DS_EPS, 200, &info);
+    if (info.error_num != 0 || L->fail) return -1.0;
+    double a = fabs(r) * 4 * DS_EPS;
+    double step = xtol > a ? xtol : a;
+    for (int k = 0; k < 60; k++) {
+        int hap = fired(falling, g0, loc_fun(r, L));
+        if (L->fail) return -1.0;
+        if (hap) goto found;
+        r = r + step < hi ? r + step : hi;
+        step *= 2;
+    }
+    r = hi;
+found:
+    if (!(r < hi || fired(falling, g0, g_hi))) return -1.0;
+    return r;
+}
+
+/* NewmarkSolver._first_event: the earliest event in (0, h] of the step z0 -> z1 (3n each), or none.
+ *   g (n) the held generalised load or NULL, lo (n_ev) the events' loads load_row . F;
+ *   work: at least 8 n + n^2 + 12 doubles, ipiv: n ints.
+ * Returns the event's index and writes h_star [s] and z_star (3n), -1 when there is no event, -2
+ * on a failure (nothing written: the reference takes the step).  counts[0]: direct sub-steps taken
+ * (the reference's n_factorizations). */
+int ds_first_event(const ds_phase *ph, const double *z0, const double *z1, double h, const double *g,
+                   const double *lo, double *z_star, double *h_star, double *work, int *ipiv, int *counts)
+{
+    const int n = ph->n;
+    /* every vector at a 16-byte boundary, as numpy's own arrays are (see dot1) */
+    const long s3 = (3 * n + 1) / 2 * 2, snn = ((long)n * n + 1) / 2 * 2;
+    double *base = (double *)(((unsigned long)work + 15) & ~15UL);
+    ds_loc L = {ph, z0, z1, g, lo, h, base, base + s3, base + s3 + snn, ipiv, 0, 0, 0, 0};
+    int best = -1;
+    double best_h = 0.0;
+    counts[0] = 0;
+    for (int e = 0; e < ph->n_ev; e++) {
+        const double *row = ph->E[e];
+        const double lo_e = lo[e];
+        double g0 = dot1(ph, row, z0, n) + ph->eoff[e] + lo_e, g1 = dot1(ph, row, z1, n) + ph->eoff[e] + lo_e;
+        double r0 = dot1(ph, row, z0 + n, n), r1 = dot1(ph, row, z1 + n, n);
+        double hs, hi = -1.0;
+        if (ph->falling[e] && ph->inside[e] && g0 <= 0) {
+            /* inside the stop (droopstop.events.inside_hit) */
+            if (r0 <= 0) hs = 0.0;
+            else if (g1 <= 0 && r1 <= 0) hs = locate(&L, e, 1, 0.0, h);
+            else continue;
+            if (hs < 0.0) return -2;
+            if (best < 0 || hs < best_h) { best = e; best_h = hs; }
+            continue;
+        }
+        if (fired(ph->falling[e], g0, g1)) hi = h;
+        else {
+            double s = hermite_dip_at(g0, g1, r0 * h, r1 * h, ph->falling[e]);
+            if (s >= 0.0) {
+                L.e = e;
+                L.rate = 0;
+                double gs = loc_fun(s * h, &L);
+                if (L.fail) return -2;
+                if (fired(ph->falling[e], g0, gs)) hi = s * h;
+            }
+        }
+        if (hi < 0.0) continue;
+        hs = locate(&L, e, 0, 0.0, hi);
+        if (hs < 0.0) return -2;
+        if (best < 0 || hs < best_h) { best = e; best_h = hs; }
+    }
+    counts[0] = L.n_direct;
+    if (best < 0) return -1;
+    const double *zs = best_h == 0.0 ? z0 : sub_step(&L, best_h);
+    if (zs == NULL) return -2;
+    counts[0] = L.n_direct;
+    memcpy(z_star, zs, sizeof(double) * 3 * n);
+    *h_star = best_h;
+    return best;
 }

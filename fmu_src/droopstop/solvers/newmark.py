@@ -31,6 +31,7 @@ from scipy.linalg import LinAlgWarning
 from scipy.linalg.lapack import dgetrf, dgetrs
 
 from ..events import fired, first_hit, gap, hermite_dip, inside_hit, locate
+from ..kernel import DECLINED, locator
 from ..phase import FREE
 from ..shared import lookup
 from .base import RUNNING, ImpactSolver
@@ -677,7 +678,14 @@ class NewmarkSolver(ImpactSolver):
         return gap(ev, x, self._event_load(ev, t))
 
     def _first_event(self, ph, z0, z1, h):
-        """Earliest event in (0, h]: (event, h*, z*, f_ext*) or None."""
+        """Earliest event in (0, h]: (event, h*, z*, f_ext*) or None.  Compiled (droopstop.kernel's
+        Locator: the same rules, scipy's brentq on the same sub-step map) where it is available
+        and no external load acts; the Python below is the reference."""
+        loc = locator()
+        if loc is not None and not self.loads.active:
+            got = loc.first_event(self, ph, z0, z1, h)
+            if got is not DECLINED:
+                return got
         n = ph.n
         best = None
         t0 = self.t
