@@ -203,3 +203,36 @@ def test_a_scipy_without_the_c_routines_falls_back_with_one_warning(engine, monk
     assert len(warnings) == 1 and "ddot" in warnings[0] and "numpy reference" in warnings[0]
     engine("reference")
     _assert_same(fast, _drop(model, "swap_on", 4, 9.7), bits=True)
+
+
+@pytest.mark.cpu_sensitive
+@pytest.mark.parametrize("method", ["swap_on", "swap_off"])
+def test_an_engagement_on_the_reference_path_with_compiled_location_is_the_references(engine, method):
+    """A turning rotor with aerodynamics: held loads (ds_block's Q B g rows), events whose gap
+    depends on the load, stop phases at many rotor-speed levels.  The compiled communication step
+    is switched off, so every interval runs the reference path, whose blocks and events are
+    compiled (ds_block, ds_first_event); against the reference with nothing compiled."""
+    from droopstop.cosim import BladeCoSim
+
+    def run(kind):
+        engine(kind)
+        c = BladeCoSim.create(
+            {"blade.preset": "h46_blade", "init.mode": "rest", "flapStop.enabled": True, "aero.enabled": True,
+             "solver.method": method}
+        )  # fmt: skip
+        c.run.kernel = None
+        nr, rows = c.nominal_speed, []
+        for k in range(1500):
+            c.set_inputs({"rotor.speed": 0.3 * nr * k / 1500, "wind.u": 20.6, "blade.pitch": 0.052})
+            assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+            rows.append(list(c.outputs.values()))
+        return np.array(rows, float), len(c.solver.events), K.locator()
+
+    fast, n_fast, loc = run("compiled")
+    ref, n_ref, _ = run("reference")
+    assert loc is not None and n_ref >= 5 and n_fast == n_ref
+    if loc.numpy_bits:
+        assert np.array_equal(fast, ref)
+    else:
+        scale = np.maximum(np.ptp(ref, axis=0), 1e-300)
+        assert float(np.max(np.abs(fast - ref) / scale)) <= 1e-10

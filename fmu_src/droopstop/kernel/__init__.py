@@ -138,6 +138,8 @@ def _open(path: Path):
     lib.ds_step.argtypes = [ctypes.c_void_p] * 9 + [ctypes.c_int]
     lib.ds_first_event.restype = ctypes.c_int
     lib.ds_first_event.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 7
+    lib.ds_block.restype = ctypes.c_int
+    lib.ds_block.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int] + [ctypes.c_void_p] * 10
     lib.ds_dot.restype = ctypes.c_double
     lib.ds_dot.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     return lib
@@ -583,6 +585,7 @@ class Locator:
 
     def __init__(self, lib):
         self._call = lib.ds_first_event
+        self._block = lib.ds_block
         self._fns = [_scipy_function(m, n) for m, n in _SIGNATURES]
         self.numpy_bits = self._reproduces_numpy(lib)
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
@@ -613,12 +616,15 @@ class Locator:
         n = ph.n
         arrays = {"f": ph.f, "eoff": [ev.off for ev in ph.events] or [0.0]}
         if ph.diagonal:
-            arrays["c_diag"], arrays["k_diag"] = ph.c_diag, ph.omega * ph.omega  # as NewmarkSolver._direct
+            arrays["k_diag"] = ph.omega * ph.omega  # as NewmarkSolver._direct
         buf, fields = _pack(arrays)
         # the matrices and the event rows of the products: the reference's own arrays (their
         # addresses' alignment can decide a BLAS kernel's order of summation, step.c's dot1)
         own = [_c(ev.row) for ev in ph.events] or [np.zeros(n)]
-        if not ph.diagonal:
+        if ph.diagonal:
+            own.append(_c(ph.c_diag))
+            fields["c_diag"] = _ptr(own[-1])
+        else:
             own += [_c(ph.M), _c(ph.C), _c(ph.K)]
             fields["M"], fields["C"], fields["K"] = (_ptr(a) for a in own[-3:])
         rows = (ctypes.c_void_p * len(ph.events or [0]))(*(_ptr(a) for a in own[: max(1, len(ph.events))]))
@@ -664,6 +670,26 @@ class Locator:
         if k < 0:
             return None
         return ph.events[k], self._h_star.value, work[: 3 * n], None
+
+
+    def block(self, solver, ph, h: float, m: int, P, S, Q, B, g):
+        """NewmarkSolver._block's scan of up to m steps (its arithmetic, compiled: ds_block): (Z (m,
+        3n), j, the damping loss of steps 1..j (j,)), or None when the phase is not diagonal."""
+        addr = self._phase(ph) if ph.diagonal else None
+        if addr is None:
+            return None
+        n = ph.n
+        z0 = solver.z
+        lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
+        Z = np.empty((m, 3 * n))
+        sd = np.empty(m)
+        work = np.empty(4 * m * n + 3 * n + 2 * m + 16)
+        j = self._block(
+            addr, h, m, P.ctypes.data, S.ctypes.data, None if Q is None else Q.ctypes.data,
+            None if B is None else B.ctypes.data, None if g is None else g.ctypes.data, z0.ctypes.data,
+            lo.ctypes.data, Z.ctypes.data, sd.ctypes.data, work.ctypes.data,
+        )  # fmt: skip
+        return None if j < 0 else (Z, j, sd[:j])
 
 
 def locator():

@@ -584,3 +584,69 @@ int ds_first_event(const ds_phase *ph, const double *z0, const double *z1, doubl
     *h_star = best_h;
     return best;
 }
+
+/* y = A x for a row-major rows x cols A with row stride lda (numpy's A @ x, A a view) */
+static void matvec_rows(const ds_phase *ph, const double *A, int rows, int cols, int lda, const double *x, double *y)
+{
+    int r = rows, c = cols, ld = lda, one = 1;
+    double alpha = 1.0, beta = 0.0;
+    char trans = 'T';
+    ph->dgemv(&trans, &c, &r, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
+}
+
+static double *aligned(double *p) { return (double *)(((unsigned long)p + 15) & ~15UL); }
+
+/* NewmarkSolver._block's arithmetic for a diagonal phase (the reference's operations, in its
+ * order, through the same BLAS; see dot1): up to m event-free steps of size h from z0 (3n),
+ *   Z = P z0 + S (+ Q B g),   P = [A; A^2; ..; A^m], S the particular parts, Q = [I; I + A; ..]
+ * (NewmarkSolver._powers and _sums), then each event's gap X E^T + off + lo and rate V E^T after
+ * every step, scanned as droopstop.events.first_hit, and the damping loss of each step up to the
+ * first that may hold an event, h (vbar * vbar) c_diag with vbar the step's mean velocity.
+ *   Z (m x 3n) and sd (m) are written; returns j, the steps before the first possible event (0 if Z
+ *   is not finite), or -1 when the phase is not diagonal (the reference takes the block).
+ *   work: at least 3 m n + 3 n + 2 m + m n + 8 doubles. */
+int ds_block(const ds_phase *ph, double h, int m, const double *P, const double *S, const double *Q,
+             const double *B, const double *g, const double *z0, const double *lo, double *Z, double *sd,
+             double *work)
+{
+    const int n = ph->n, s = 3 * n;
+    if (!ph->diagonal || m < 1) return -1;
+    const long ms = (long)m * s;
+    double *y = aligned(work), *bg = aligned(y + ms), *G = aligned(bg + s), *D = aligned(G + m);
+    double *vv = aligned(D + m);
+    matvec_rows(ph, P, m * s, s, s, z0, y);
+    for (long i = 0; i < ms; i++) Z[i] = y[i] + S[i];
+    if (g) {
+        matvec_rows(ph, B, s, n, n, g, bg);
+        matvec_rows(ph, Q, m * s, s, s, bg, y);
+        for (long i = 0; i < ms; i++) Z[i] += y[i];
+    }
+    for (long i = 0; i < ms; i++)
+        if (!isfinite(Z[i])) return 0;
+    int j = m;
+    for (int e = 0; e < ph->n_ev; e++) {
+        const double *row = ph->E[e];
+        matvec_rows(ph, Z, m, n, s, row, G);
+        matvec_rows(ph, Z + n, m, n, s, row, D);
+        for (int k = 0; k < m; k++) G[k] = G[k] + ph->eoff[e] + lo[e];
+        double gp = dot1(ph, row, z0, n) + ph->eoff[e] + lo[e], dp = dot1(ph, row, z0 + n, n);
+        int k = 0;
+        for (; k < j; k++) {
+            if (may_hit(gp, dp, G[k], D[k], h, ph->falling[e], ph->inside[e])) break;
+            gp = G[k];
+            dp = D[k];
+        }
+        j = k;
+    }
+    if (j == 0) return 0;
+    for (int k = 0; k < j; k++) {
+        const double *vp = k == 0 ? z0 + n : Z + (long)(k - 1) * s + n, *vk = Z + (long)k * s + n;
+        for (int i = 0; i < n; i++) {
+            double b = 0.5 * (vp[i] + vk[i]);
+            vv[(long)k * n + i] = b * b;
+        }
+    }
+    matvec_rows(ph, vv, j, n, n, ph->c_diag, sd);
+    for (int k = 0; k < j; k++) sd[k] = h * sd[k];
+    return j;
+}

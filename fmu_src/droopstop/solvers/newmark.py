@@ -437,32 +437,19 @@ class NewmarkSolver(ImpactSolver):
         n = ph.n
         P, S = self._powers(self.contact, h, m)
         z0 = self.z
-        Z = (P @ z0).reshape(m, 3 * n) + S
         g = self._held(ph)
+        B = Q = None
         if g is not None:
             _, B, _ = self._operator(self.contact, h)
-            Z += (self._sums(self.contact, h, m) @ (B @ g)).reshape(m, 3 * n)
-        if not np.isfinite(Z).all():
-            return 0  # let the single step report the failure
-        X, V = Z[:, :n], Z[:, n : 2 * n]
-        j = m
-        for ev in ph.events:
-            # a block is a handful of steps: scan the gap and its rate as Python floats
-            lo = self._event_load(ev, self.t)  # blocks run without external loads: a constant
-            G = (X @ ev.row + ev.off + lo).tolist()  # summed as _gap and _fast_block do
-            D = (V @ ev.row).tolist()
-            gp = float(ev.row @ z0[:n]) + ev.off + lo
-            j = first_hit(ev, G, D, gp, float(ev.row @ z0[n : 2 * n]), h, j)
+            Q = self._sums(self.contact, h, m)
+        loc = locator()
+        got = None if loc is None else loc.block(self, ph, h, m, P, S, Q, B, g)
+        if got is None:
+            got = self._scan(ph, h, m, P, S, Q, B, g)
+        Z, j, step_diss = got
         if j == 0:
             return 0
-        Vp = np.empty((j, n))
-        Vp[0] = z0[n : 2 * n]
-        Vp[1:] = V[: j - 1]
-        vbar = 0.5 * (Vp + V[:j])
-        if ph.diagonal:
-            step_diss = h * ((vbar * vbar) @ ph.c_diag)
-        else:
-            step_diss = h * np.einsum("ki,ij,kj->k", vbar, ph.C, vbar)
+        X, V = Z[:, :n], Z[:, n : 2 * n]
         if keep:
             cum = self.dissipated + np.cumsum(step_diss)
             for i in keep:
@@ -474,6 +461,38 @@ class NewmarkSolver(ImpactSolver):
         self.z = Z[j - 1].copy()
         self.n_steps += j
         return j
+
+    def _scan(self, ph, h, m, P, S, Q, B, g):
+        """The reference of _block's arithmetic (droopstop.kernel.Locator.block compiles it): the
+        states after steps 1..m (m, 3n), the steps j before the first that may hold an event, and
+        the damping loss of steps 1..j (j,)."""
+        n = ph.n
+        z0 = self.z
+        Z = (P @ z0).reshape(m, 3 * n) + S
+        if g is not None:
+            Z += (Q @ (B @ g)).reshape(m, 3 * n)
+        if not np.isfinite(Z).all():
+            return Z, 0, None  # let the single step report the failure
+        X, V = Z[:, :n], Z[:, n : 2 * n]
+        j = m
+        for ev in ph.events:
+            # a block is a handful of steps: scan the gap and its rate as Python floats
+            lo = self._event_load(ev, self.t)  # blocks run without external loads: a constant
+            G = (X @ ev.row + ev.off + lo).tolist()  # summed as _gap and _fast_block do
+            D = (V @ ev.row).tolist()
+            gp = float(ev.row @ z0[:n]) + ev.off + lo
+            j = first_hit(ev, G, D, gp, float(ev.row @ z0[n : 2 * n]), h, j)
+        if j == 0:
+            return Z, 0, None
+        Vp = np.empty((j, n))
+        Vp[0] = z0[n : 2 * n]
+        Vp[1:] = V[: j - 1]
+        vbar = 0.5 * (Vp + V[:j])
+        if ph.diagonal:
+            step_diss = h * ((vbar * vbar) @ ph.c_diag)
+        else:
+            step_diss = h * np.einsum("ki,ij,kj->k", vbar, ph.C, vbar)
+        return Z, j, step_diss
 
     def advance_through(self, times, record: bool = True):
         """Advance through increasing output times, snapshot at each (see the base class).
