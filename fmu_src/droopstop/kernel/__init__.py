@@ -139,7 +139,10 @@ def _open(path: Path):
     lib.ds_first_event.restype = ctypes.c_int
     lib.ds_first_event.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 7
     lib.ds_block.restype = ctypes.c_int
-    lib.ds_block.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int] + [ctypes.c_void_p] * 10
+    lib.ds_block.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_int] + [ctypes.c_void_p] * 4 + [ctypes.c_int]
+    lib.ds_block.argtypes += [ctypes.c_void_p] * 6
+    lib.ds_quad_forms.restype = None
+    lib.ds_quad_forms.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p]
     lib.ds_dot.restype = ctypes.c_double
     lib.ds_dot.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     return lib
@@ -526,6 +529,7 @@ class _LocPhase(ctypes.Structure):
     _fields_ = (
         [("n", ctypes.c_int), ("n_ev", ctypes.c_int), ("diagonal", ctypes.c_int), ("omega_max", ctypes.c_double)]
         + [(k, _D) for k in ("M", "C", "K", "c_diag", "k_diag", "f", "E", "eoff", "falling", "inside", "loaded")]
+        + [(k, ctypes.c_int) for k in ("einsum_order", "M_f", "C_f", "K_f")]
         + [(k, ctypes.c_void_p) for k in ("brentq", "getrf", "getrs", "ddot", "dgemv")]
     )
 
@@ -588,6 +592,7 @@ class Locator:
         self._block = lib.ds_block
         self._fns = [_scipy_function(m, n) for m, n in _SIGNATURES]
         self.numpy_bits = self._reproduces_numpy(lib)
+        self.einsum_order = self._sums_as_einsum(lib)
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
         self._h_star = ctypes.c_double()
         self._counts = (ctypes.c_int * 1)()
@@ -607,6 +612,22 @@ class Locator:
             LOG.info("scipy's ddot does not reproduce numpy's here: events located to round-off, not bit for bit")
         return same
 
+    @staticmethod
+    def _sums_as_einsum(lib) -> bool:
+        """Whether step.c's quad_form sums v . C v as numpy.einsum("ki,ij,kj->k") does here, on fixed
+        draws of 3 to 24 coordinates and 1 to 64 rows (the reference's damping loss of a block in a
+        coupled phase, NewmarkSolver._scan).  When not, such blocks take the reference path."""
+        rng = np.random.default_rng(15)
+        for n in (3, 4, 5, 7, 8, 9, 12, 13, 24):
+            for m in (1, 2, 3, 5, 26, 64):
+                v, C = rng.standard_normal((m, n)), rng.standard_normal((n, n))
+                out = np.empty(m)
+                lib.ds_quad_forms(v.ctypes.data, C.ctypes.data, m, n, out.ctypes.data)
+                if not np.array_equal(out, np.einsum("ki,ij,kj->k", v, C, v)):
+                    LOG.info("numpy's einsum sums in another order here: coupled blocks take the reference path")
+                    return False
+        return True
+
     def _phase(self, ph):
         got = self._phases.get(id(ph))
         if got is not None and got[1][2] is ph:
@@ -621,12 +642,16 @@ class Locator:
         # the matrices and the event rows of the products: the reference's own arrays (their
         # addresses' alignment can decide a BLAS kernel's order of summation, step.c's dot1)
         own = [_c(ev.row) for ev in ph.events] or [np.zeros(n)]
+        orders = {}
         if ph.diagonal:
             own.append(_c(ph.c_diag))
             fields["c_diag"] = _ptr(own[-1])
         else:
-            own += [_c(ph.M), _c(ph.C), _c(ph.K)]
-            fields["M"], fields["C"], fields["K"] = (_ptr(a) for a in own[-3:])
+            for name in ("M", "C", "K"):
+                a = getattr(ph, name)
+                fortran = a.flags.f_contiguous and not a.flags.c_contiguous and a.dtype == np.float64
+                own.append(a if fortran else _c(a))
+                fields[name], orders[f"{name}_f"] = _ptr(own[-1]), int(fortran)
         rows = (ctypes.c_void_p * len(ph.events or [0]))(*(_ptr(a) for a in own[: max(1, len(ph.events))]))
         fields["E"] = ctypes.addressof(rows)
         ints = {
@@ -637,6 +662,9 @@ class Locator:
         fields.update({k: _ptr(a) for k, a in ints.items()})
         omega_max = float(ph.omega.max()) if ph.diagonal else -1.0
         st = _LocPhase(n=n, n_ev=len(ph.events), diagonal=int(ph.diagonal), omega_max=omega_max)
+        st.einsum_order = int(self.einsum_order)
+        for name, value in orders.items():
+            setattr(st, name, value)
         for name, value in fields.items():
             setattr(st, name, value)
         st.brentq, st.getrf, st.getrs, st.ddot, st.dgemv = self._fns
@@ -673,23 +701,31 @@ class Locator:
 
 
     def block(self, solver, ph, h: float, m: int, P, S, Q, B, g):
-        """NewmarkSolver._block's scan of up to m steps (its arithmetic, compiled: ds_block): (Z (m,
-        3n), j, the damping loss of steps 1..j (j,)), or None when the phase is not diagonal."""
-        addr = self._phase(ph) if ph.diagonal else None
-        if addr is None:
+        """NewmarkSolver._scan of up to m steps (its arithmetic, compiled: ds_block): (Z (m, 3n), j, the
+        damping loss of steps 1..j (j,)), or None (the reference scans) where ds_block declines."""
+        addr = self._phase(ph)
+        z0 = solver.z
+        if addr is None or not all(_rows(a) for a in (P, S, Q, g, z0) if a is not None):
+            return None
+        b_f = B is not None and not _rows(B)
+        if b_f and not (B.flags.f_contiguous and B.dtype == np.float64):
             return None
         n = ph.n
-        z0 = solver.z
         lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
         Z = np.empty((m, 3 * n))
         sd = np.empty(m)
         work = np.empty(4 * m * n + 3 * n + 2 * m + 16)
         j = self._block(
             addr, h, m, P.ctypes.data, S.ctypes.data, None if Q is None else Q.ctypes.data,
-            None if B is None else B.ctypes.data, None if g is None else g.ctypes.data, z0.ctypes.data,
+            None if B is None else B.ctypes.data, int(b_f), None if g is None else g.ctypes.data, z0.ctypes.data,
             lo.ctypes.data, Z.ctypes.data, sd.ctypes.data, work.ctypes.data,
         )  # fmt: skip
         return None if j < 0 else (Z, j, sd[:j])
+
+
+def _rows(a) -> bool:
+    """A float64 array stored by rows (the layout step.c reads)."""
+    return a.dtype == np.float64 and a.flags.c_contiguous
 
 
 def locator():

@@ -377,6 +377,8 @@ typedef struct {
     const double *const *E;           /* n_ev rows (n each): the events' own arrays (see dot1) */
     const double *eoff;               /* n_ev: gap offsets */
     const int *falling, *inside, *loaded;
+    int einsum_order;                 /* quad_form sums as numpy's einsum does here (see there) */
+    int M_f, C_f, K_f;                /* 1: that matrix is stored column by column (Fortran order) */
     ds_brentq brentq;
     ds_getrf getrf;
     ds_getrs getrs;
@@ -396,14 +398,18 @@ static double dot1(const ds_phase *ph, const double *a, const double *b, int n)
     return ph->ddot(&nn, (double *)a, &one, (double *)b, &one);
 }
 
-/* y = A x for a row-major n x n A (numpy's A @ x) */
-static void matvec(const ds_phase *ph, const double *A, const double *x, double *y, int n)
+/* y = A x for an n x n A stored by rows (fortran 0) or by columns (1), as numpy's A @ x calls
+ * gemv for either layout */
+static void matvec(const ds_phase *ph, const double *A, int fortran, const double *x, double *y, int n)
 {
     int nn = n, one = 1;
     double alpha = 1.0, beta = 0.0;
-    char trans = 'T';
+    char trans = fortran ? 'N' : 'T';
     ph->dgemv(&trans, &nn, &nn, &alpha, (double *)A, &nn, (double *)x, &one, &beta, y, &one);
 }
+
+/* element (i, j) of an n x n matrix stored by rows or by columns */
+#define AT(A, f, i, j, n) ((f) ? (A)[(long)(j) * (n) + (i)] : (A)[(long)(i) * (n) + (j)])
 
 double ds_dot(const ds_phase *ph, const double *a, const double *b, int n) { return dot1(ph, a, b, n); }
 
@@ -443,13 +449,14 @@ static const double *sub_step(ds_loc *L, double s)
             xt[i] = x0[i] + s * v0[i] + qs * a0[i];
         }
         double *cv = L->rhs + sn, *kx = cv + sn;
-        matvec(ph, ph->C, vt, cv, n);
-        matvec(ph, ph->K, xt, kx, n);
+        matvec(ph, ph->C, ph->C_f, vt, cv, n);
+        matvec(ph, ph->K, ph->K_f, xt, kx, n);
         for (int i = 0; i < n; i++) {
             double f1 = L->g ? ph->f[i] + L->g[i] : ph->f[i];
             L->rhs[i] = f1 - cv[i] - kx[i];
             for (int j = 0; j < n; j++) /* column-major for LAPACK */
-                L->keff[(long)j * n + i] = ph->M[(long)i * n + j] + hs * ph->C[(long)i * n + j] + qs * ph->K[(long)i * n + j];
+                L->keff[(long)j * n + i] =
+                    AT(ph->M, ph->M_f, i, j, n) + hs * AT(ph->C, ph->C_f, i, j, n) + qs * AT(ph->K, ph->K_f, i, j, n);
         }
         int nn = n, one = 1, info = 0;
         char trans = 'N';
@@ -585,40 +592,63 @@ int ds_first_event(const ds_phase *ph, const double *z0, const double *z1, doubl
     return best;
 }
 
-/* y = A x for a row-major rows x cols A with row stride lda (numpy's A @ x, A a view) */
-static void matvec_rows(const ds_phase *ph, const double *A, int rows, int cols, int lda, const double *x, double *y)
+/* v . C v as numpy.einsum("ki,ij,kj->k", ...) sums it for one row k: one accumulator over i, then
+ * j, each term (v_i C_ij) v_j (its iterator's order for three or more coordinates; checked when the
+ * Locator is made, ph->einsum_order) */
+static double quad_form(const double *v, const double *C, int n)
+{
+    double o = 0.0;
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) o += v[i] * C[(long)i * n + j] * v[j];
+    return o;
+}
+
+void ds_quad_forms(const double *v, const double *C, int m, int n, double *out)
+{
+    for (int k = 0; k < m; k++) out[k] = quad_form(v + (long)k * n, C, n);
+}
+
+/* y = A x for a rows x cols A stored by rows with row stride lda (numpy's A @ x, A a view), or
+ * (fortran) by columns with column stride lda */
+static void matvec_rows(const ds_phase *ph, const double *A, int fortran, int rows, int cols, int lda,
+                        const double *x, double *y)
 {
     int r = rows, c = cols, ld = lda, one = 1;
     double alpha = 1.0, beta = 0.0;
-    char trans = 'T';
-    ph->dgemv(&trans, &c, &r, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
+    char trans = fortran ? 'N' : 'T';
+    if (fortran)
+        ph->dgemv(&trans, &r, &c, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
+    else
+        ph->dgemv(&trans, &c, &r, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
 }
 
 static double *aligned(double *p) { return (double *)(((unsigned long)p + 15) & ~15UL); }
 
-/* NewmarkSolver._block's arithmetic for a diagonal phase (the reference's operations, in its
+/* NewmarkSolver._block's arithmetic (NewmarkSolver._scan: the reference's operations, in its
  * order, through the same BLAS; see dot1): up to m event-free steps of size h from z0 (3n),
  *   Z = P z0 + S (+ Q B g),   P = [A; A^2; ..; A^m], S the particular parts, Q = [I; I + A; ..]
  * (NewmarkSolver._powers and _sums), then each event's gap X E^T + off + lo and rate V E^T after
  * every step, scanned as droopstop.events.first_hit, and the damping loss of each step up to the
- * first that may hold an event, h (vbar * vbar) c_diag with vbar the step's mean velocity.
- *   Z (m x 3n) and sd (m) are written; returns j, the steps before the first possible event (0 if Z
- *   is not finite), or -1 when the phase is not diagonal (the reference takes the block).
+ * first that may hold an event, h (vbar * vbar) c_diag with vbar the step's mean velocity (h vbar . C
+ * vbar for a coupled C).
+ *   P, S, Q stored by rows, B by rows or (B_f) by columns.  Z (m x 3n) and sd (m) are written; returns j, the steps before the first possible event (0 if Z
+ *   is not finite), or -1 (the reference takes the block) for a coupled C that quad_form cannot sum
+ *   as numpy does.
  *   work: at least 3 m n + 3 n + 2 m + m n + 8 doubles. */
 int ds_block(const ds_phase *ph, double h, int m, const double *P, const double *S, const double *Q,
-             const double *B, const double *g, const double *z0, const double *lo, double *Z, double *sd,
+             const double *B, int B_f, const double *g, const double *z0, const double *lo, double *Z, double *sd,
              double *work)
 {
     const int n = ph->n, s = 3 * n;
-    if (!ph->diagonal || m < 1) return -1;
+    if (m < 1 || (!ph->diagonal && (!ph->einsum_order || n < 3 || ph->C_f))) return -1;
     const long ms = (long)m * s;
     double *y = aligned(work), *bg = aligned(y + ms), *G = aligned(bg + s), *D = aligned(G + m);
     double *vv = aligned(D + m);
-    matvec_rows(ph, P, m * s, s, s, z0, y);
+    matvec_rows(ph, P, 0, m * s, s, s, z0, y);
     for (long i = 0; i < ms; i++) Z[i] = y[i] + S[i];
     if (g) {
-        matvec_rows(ph, B, s, n, n, g, bg);
-        matvec_rows(ph, Q, m * s, s, s, bg, y);
+        matvec_rows(ph, B, B_f, s, n, B_f ? s : n, g, bg);
+        matvec_rows(ph, Q, 0, m * s, s, s, bg, y);
         for (long i = 0; i < ms; i++) Z[i] += y[i];
     }
     for (long i = 0; i < ms; i++)
@@ -626,8 +656,8 @@ int ds_block(const ds_phase *ph, double h, int m, const double *P, const double 
     int j = m;
     for (int e = 0; e < ph->n_ev; e++) {
         const double *row = ph->E[e];
-        matvec_rows(ph, Z, m, n, s, row, G);
-        matvec_rows(ph, Z + n, m, n, s, row, D);
+        matvec_rows(ph, Z, 0, m, n, s, row, G);
+        matvec_rows(ph, Z + n, 0, m, n, s, row, D);
         for (int k = 0; k < m; k++) G[k] = G[k] + ph->eoff[e] + lo[e];
         double gp = dot1(ph, row, z0, n) + ph->eoff[e] + lo[e], dp = dot1(ph, row, z0 + n, n);
         int k = 0;
@@ -641,12 +671,16 @@ int ds_block(const ds_phase *ph, double h, int m, const double *P, const double 
     if (j == 0) return 0;
     for (int k = 0; k < j; k++) {
         const double *vp = k == 0 ? z0 + n : Z + (long)(k - 1) * s + n, *vk = Z + (long)k * s + n;
+        double *vbk = vv + (long)k * n;
         for (int i = 0; i < n; i++) {
             double b = 0.5 * (vp[i] + vk[i]);
-            vv[(long)k * n + i] = b * b;
+            vbk[i] = ph->diagonal ? b * b : b;
         }
     }
-    matvec_rows(ph, vv, j, n, n, ph->c_diag, sd);
+    if (ph->diagonal)
+        matvec_rows(ph, vv, 0, j, n, n, ph->c_diag, sd);
+    else
+        for (int k = 0; k < j; k++) sd[k] = quad_form(vv + (long)k * n, ph->C, n);
     for (int k = 0; k < j; k++) sd[k] = h * sd[k];
     return j;
 }
