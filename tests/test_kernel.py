@@ -128,8 +128,8 @@ def _engaging(method="swap_on"):
 
 def test_a_new_speed_level_is_taken_by_the_kernel_and_a_declined_one_changes_nothing(engine):
     """A rotor-speed level with the same stops is applied in the kernel's step (the reference's
-    set_config, then the new level's plan); when that step is declined (an event may be inside), the
-    state, the configuration and the books are those before it, and the reference takes it."""
+    set_config, then the new level's plan); when that step is declined, the state, the
+    configuration and the books are those before it, and the reference takes it."""
     engine("compiled")
     c = _engaging()
     kern, solver, system = c.run.kernel, c.solver, c.system
@@ -142,12 +142,12 @@ def test_a_new_speed_level_is_taken_by_the_kernel_and_a_declined_one_changes_not
         assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
         levels_in_kernel += kern.n_steps > n and system.config != before
     assert levels_in_kernel >= 5  # 0 -> 10 %NR crosses 20 levels of 0.5 %NR
-    # a new level whose step the compiled step declines (as for a possible event): undone
+    # a new level whose step the compiled step declines (as for a load that is not finite): undone
     from droopstop.rotor import RotorInputs
 
     z, t, config, books = solver.z.copy(), solver.t, system.config, solver.point()[2]
     held = solver.f_held.copy()
-    kern._call, call = (lambda *args: 0), kern._call
+    kern._call, call = (lambda *args: -1), kern._call
     try:
         took = kern.step(t + 0.005, RotorInputs(config.omega + 0.02 * nr, (0.05, 0, 0), (20.0, 0.0)))
     finally:
@@ -158,6 +158,50 @@ def test_a_new_speed_level_is_taken_by_the_kernel_and_a_declined_one_changes_not
     solver.event_expected = False
     c.set_inputs({"rotor.speed": config.omega + 0.02 * nr})
     assert c.do_step(t, 0.005)[0] and system.config != config  # the reference takes it
+
+
+def _event_steps(c, n=3000, fail_at=None):
+    """Steps of a 0 -> 30 %NR run-up (5 ms) whose interval the kernel took with an event inside;
+    ``fail_at``: the index of such a step whose continuation is made to fail (the reference retakes
+    it).  Returns (event steps, outputs per step, the state at the start of each reference retake)."""
+    kern, solver, nr = c.run.kernel, c.solver, c.nominal_speed
+    steps, rows, retakes = [], [], []
+    original_segment, original_advance = kern._segment, solver.advance_to
+    solver.advance_to = lambda t: retakes.append((solver.t, solver.z.copy(), len(solver.events))) or original_advance(t)
+    for k in range(n):
+        c.set_inputs({"rotor.speed": 0.3 * nr * k / n, "wind.u": 20.6, "blade.pitch": 0.052})
+        if k == fail_at:
+            kern._segment = lambda *a: -1
+        before = (kern.n_events, solver.t, solver.z.copy(), len(solver.events))
+        assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+        kern._segment = original_segment
+        if kern.n_events > before[0]:
+            steps.append(k)
+        if k == fail_at:
+            assert retakes and retakes[-1][0] == before[1] and np.array_equal(retakes[-1][1], before[2])
+            assert retakes[-1][2] == before[3]  # no event of the failed continuation is kept
+        rows.append([float(v) for v in c.outputs.values()])
+    solver.advance_to = original_advance
+    return steps, np.array(rows), retakes
+
+
+def test_an_interval_with_an_event_is_the_kernels_and_a_failed_one_the_references(engine):
+    """On a turning rotor the kernel takes an interval with an event too: its steps up to the one
+    that may hold it, then the reference's single steps (the event located, the switch) and its own
+    steps between (test_the_kernel_agrees_with_the_reference checks the numbers).  When anything in
+    that rest of the interval fails, the interval is rolled back whole and the reference takes it:
+    the same run, within round-off, with the same events."""
+    engine("compiled")
+    steps, rows, retakes = _event_steps(_engaging())
+    assert len(steps) >= 10
+    n_ref = len(retakes)
+    steps2, rows2, retakes2 = _event_steps(_engaging(), fail_at=steps[3])
+    assert len(retakes2) == n_ref + 1 and steps2 == [k for k in steps if k != steps[3]]
+    names = list(_engaging().outputs)
+    energy = max(float(np.abs(rows[:, names.index("energy.mechanical")]).max()), 1e-300)
+    for j, name in enumerate(names):
+        scale = energy if name.startswith("energy.") else max(float(np.ptp(rows[:, j])), 1e-300)
+        assert float(np.max(np.abs(rows2[:, j] - rows[:, j]))) / scale <= 1e-10, name
 
 
 def test_a_failure_inside_the_compiled_step_is_a_declined_step_and_the_reference_reports_it(engine, monkeypatch):
@@ -186,19 +230,19 @@ def test_a_failure_inside_the_compiled_step_is_a_declined_step_and_the_reference
 
 
 def test_an_interval_the_kernel_declined_builds_no_stacked_operator(engine, monkeypatch):
-    """After the kernel declined an interval for a possible event, the reference locates it without
-    first trying the interval's stacked operator (which it would build only to find the same)."""
+    """After the kernel declined an interval for a possible event (a parked rotor's: the default
+    drop), the reference locates it without first trying the interval's stacked operator (which it
+    would build only to find the same)."""
     engine("compiled")
-    c = _engaging()
-    nr, solver = c.nominal_speed, c.solver
+    c = BladeCoSim.create({})
+    solver = c.solver
     tried = []
     original = type(solver)._fast_block
     monkeypatch.setattr(type(solver), "_fast_block", lambda self, h, m: tried.append(1) or original(self, h, m))
     declined = 0
-    for k in range(3000):
-        c.set_inputs({"rotor.speed": 0.3 * nr * k / 3000, "wind.u": 20.6, "blade.pitch": 0.052})
+    for k in range(1000):
         n_ref, n_tried = c.run.kernel.n_reference, len(tried)
-        assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+        assert c.do_step(k * 0.001, (k + 1) * 0.001 - k * 0.001)[0]
         assert not solver.event_expected  # cleared after the interval
         if c.run.kernel.n_reference > n_ref:
             declined += 1

@@ -13,10 +13,20 @@ with (A, B, c) the one-step operator of :meth:`~droopstop.solvers.newmark.Newmar
 configuration lasts, all m steps in one product of the reference's stacked operator
 (:meth:`~droopstop.solvers.newmark.NewmarkSolver._block_ops`).  A new rotor-speed level with the same
 stops is applied here with the reference's ``set_config`` and undone if the step is declined.
-When a step may hold an event, the kernel changes nothing and the reference (numpy) path takes
-the step.  The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects
-it, and it is what runs wherever the kernel cannot be loaded (no compiler, another platform),
-after one logged warning.
+When an internal step may hold an event, the kernel stops before it; on a turning rotor the
+interval goes on with the reference's own plan (``advance_through`` and ``_finish``): its single
+steps where an event may be (the event located by :class:`Locator`, the method's switch), the
+kernel's steps between.  A parked rotor's interval with a possible event is the reference's.  A
+failure anywhere rolls the interval back whole, and the reference takes it.
+
+The reference's event location (``NewmarkSolver._first_event``) and event-free blocks
+(``NewmarkSolver._scan``) are compiled too (:class:`Locator`), with scipy's own C routines (brentq,
+getrf/getrs, ddot/dgemv) on the reference's arrays: they give the reference's numbers, bit for bit
+where scipy's BLAS reproduces numpy's (checked at load).
+
+The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects it, and it is
+what runs wherever the kernel cannot be loaded (no compiler, another platform), after one logged
+warning.
 
 Where the library comes from, first found:
 
@@ -50,7 +60,7 @@ __all__ = ["load", "status", "KernelStep", "Locator", "locator", "SOURCE", "libr
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 6
+VERSION = 7
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -224,14 +234,16 @@ class KernelStep:
         # ctypes arrays: an item read is a Python float, no numpy scalar in between
         self._out = (ctypes.c_double * (NOUT + len(self.system.gauges)))()
         self._books = (ctypes.c_double * 2)()
-        self._in = (ctypes.c_double * 7)()  # item assignment is cheaper than numpy's
+        self._in = (ctypes.c_double * 8)()  # item assignment is cheaper than numpy's
         self._addr = [ctypes.addressof(a) for a in (self._in, self._out, self._books)] + [self._vz.ctypes.data]
         self._call = lib.ds_step
         self._plans = {}
         self._statics = {}  # (status, coordinates, has_load) -> speed-independent plan arrays
         self._roots = {}  # (id of C, h) -> (C, the damping roots of _damping_root)
         self.n_steps = 0  # communication steps taken by the kernel
-        self.n_reference = 0  # steps the kernel declined (an event may be inside)
+        self.n_reference = 0  # steps the kernel declined (the reference path took them)
+        self.n_events = 0  # of the steps taken, those with a possible event inside (see _rest)
+        self._last_full = False
         self._z_out = None
         self._z_addr = 0
         self._slab, self._slab_addr, self._slab_used = None, 0, 0
@@ -460,6 +472,7 @@ class KernelStep:
         theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
         iv = self._in
         iv[0], iv[1], iv[2], iv[3], iv[4], iv[5], iv[6] = omega, rest, cps, sps, float(wind[0]), float(wind[1]), theta0
+        iv[7] = 0.0  # the held load from the state (ds_step)
         z0 = solver.z
         if z0 is self._z_out:
             z0_addr = self._z_addr  # the state the last kernel step wrote
@@ -471,26 +484,159 @@ class KernelStep:
         N = self._N
         region, z1_addr = self._new_state(size + N)
         a_in, a_out, a_books, a_vz = self._addr
-        if not self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, n0):
+        k = self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, n0)
+        if k < 0 or (k < n0 and stacked):
+            # a parked rotor's interval with a possible event is the reference's, as its event-free
+            # ones are the reference's stacked arithmetic: drops stay within round-off of it (the
+            # kernel's own steps between events move its impact losses by 1.04e-10 of the energy)
             self.n_reference += 1
-            solver.event_expected = True  # (or a non-finite step, which the reference reports)
+            solver.event_expected = True  # (a non-finite load or state, which the reference reports)
             return False
-        self._slab_used += size + N
-        self._z_addr = z1_addr
+        if k < n0:
+            # step k + 1 may hold an event: the k steps, then the rest of the interval with the
+            # reference's single steps where an event may be, the kernel's steps between (_rest)
+            return self._rest(t0, t_end, n0, h, k, region, z1_addr, size, has_load, omega)
+        self._commit(region, z1_addr, size, n0, has_load)
+        self._z_out = solver.z
         solver._h_last = h
-        solver.z = region[:size]
         solver.t = t_end
+        run.psi += omega * (t_end - t0)
+        self.n_steps += 1
+        return True
+
+    def _commit(self, region, z1_addr, size: int, k: int, has_load: bool) -> None:
+        """Make the state ds_step wrote into ``region`` (after k internal steps) the solver's."""
+        solver = self.solver
+        self._slab_used += size + self._N
+        self._z_addr = z1_addr
+        solver.z = region[:size]
         books = self._books
         solver.dissipated += books[0]
-        solver.n_steps += n0
+        solver.n_steps += k
         if has_load:
             solver.external_work += books[1]
             solver.f_held = region[size:]
             solver._held_gen = {}
+
+    def _rest(self, t0, t_end, n0, h, k, region, z1_addr, size, has_load, omega) -> bool:
+        """The rest of an interval of n0 steps of size h [s] from t0 to t_end [s] after its first k
+        steps (written by ds_step into ``region``), where step k + 1 may hold an event: the
+        reference's own plan (NewmarkSolver.advance_through, then _finish after an event), its
+        single steps (NewmarkSolver.step: the event located and the switch made) wherever a step may
+        hold one, the kernel's steps (ds_step with the interval's held load) in between.  False,
+        with the state as before the interval, when anything fails: the reference then takes the
+        whole interval and meets the same."""
+        solver, run = self.solver, self.run
+        cp = solver.checkpoint()
+        self._commit(region, z1_addr, size, k, has_load)
+        solver._h_last = h
+        solver.t = t0 + k * h
+        if solver.work_limit is not None:  # as advance_to bounds one call
+            solver._work_end = solver._work() + solver.work_limit + solver.work_limit // 2
+        try:
+            with single():
+                ok = self._rest_steps(t0, t_end, n0, h, k, has_load)
+        except _FAILURES:
+            ok = False
+        finally:
+            solver._work_end = None
+        if not ok or solver.status_flag != _RUNNING:
+            solver.rollback(cp)
+            self.n_reference += 1
+            solver.event_expected = True
+            return False
+        self._z_out = solver.z if self._last_full else None
+        solver.t = t_end
         run.psi += omega * (t_end - t0)
         self.n_steps += 1
-        self._z_out = solver.z
+        self.n_events += 1
         return True
+
+    def _rest_steps(self, t0, t_end, n0, h, k, has_load) -> bool:
+        solver = self.solver
+        self._last_full = False
+        # on the interval's grid t0 + k h until an event (NewmarkSolver.advance_through)
+        while True:
+            before = len(solver.events)
+            if not solver.step(h)[0]:
+                return False
+            if len(solver.events) != before:
+                break
+            k += 1
+            solver.t = t0 + k * h
+            if k == n0:
+                return True
+            if n0 - k > 1:  # (one step left: the reference takes it singly)
+                j = self._segment(n0 - k, h, has_load)
+                if j < 0:
+                    return False
+                k += j
+                solver.t = t0 + k * h
+                if k == n0:
+                    return True
+        # from the event to t_end: NewmarkSolver._finish
+        T = t_end
+        while solver.t < T and solver.status_flag == _RUNNING:
+            self._last_full = False
+            rem = T - solver.t
+            n_full = int(math.floor(rem / h * (1.0 + 1e-12)))
+            if n_full >= 1 and rem - n_full * h <= 1e-9 * h:
+                n_full -= 1  # the remainder is round-off: let the last step land on T
+            t1, kk, replan = solver.t, 0, False
+            while kk < n_full:
+                j = self._segment(n_full - kk, h, has_load) if n_full - kk > 1 else 0
+                if j < 0:
+                    return False
+                kk += j
+                solver.t = t1 + kk * h
+                if kk >= n_full:
+                    break
+                before = len(solver.events)
+                self._last_full = False
+                if not solver.step(h)[0]:
+                    return False
+                if len(solver.events) != before:
+                    replan = True
+                    break
+                kk += 1
+                solver.t = t1 + kk * h
+            else:
+                self._last_full = False
+                before = len(solver.events)
+                if not solver.step(T - solver.t)[0]:
+                    return False
+                if len(solver.events) == before:
+                    solver.t = T
+                continue
+            if replan:
+                continue
+        return solver.status_flag == _RUNNING
+
+    def _segment(self, m: int, h: float, has_load: bool) -> int:
+        """Up to m kernel steps of size h from the solver's state with the held load it has (the
+        rest of an interval, see _rest); returns the steps taken (-1 on a failure)."""
+        solver, system = self.solver, self.system
+        contact = solver.contact
+        key = (system.phases[contact].key, h, has_load)
+        plan = self._plans.get(key) or self._plan(contact, h, has_load)
+        p_addr, _keep, work, size = plan
+        z0 = solver.z
+        if z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
+            return -1
+        N = self._N
+        region, z1_addr = self._new_state(size + N)
+        if has_load:
+            region[size:] = solver.f_held
+        self._in[7] = 1.0  # the held load given (ds_step)
+        a_in, a_out, a_books, a_vz = self._addr
+        j = self._call(p_addr, z0.ctypes.data, a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, m)
+        if j < 0:
+            return -1
+        self._commit(region, z1_addr, size, j, has_load)
+        self._last_full = j == m
+        if solver._over_work_limit():
+            return -1
+        return j
 
     def _new_state(self, size: int):
         """A fresh array (size,) for the next state and its address: views of a slab never handed

@@ -23,16 +23,17 @@
  * whose configuration lasts, the plan carries that stacked operator (W below) and the m steps are
  * one product, the reference's own arithmetic.
  *
- * Returns 1 and writes z1, f, out, books when the step is event-free and finite; returns 0 and
- * writes nothing the caller keeps when it is not (the caller then takes the reference path from
- * the unchanged state).  Plain C99, no Python headers: loaded with ctypes (droopstop.kernel).
+ * ds_step returns how many of the m steps it took before the first that may hold an event (all m:
+ * the outputs too); the caller takes that step with the reference's event location.  The location
+ * itself (ds_first_event) and the reference's event-free blocks (ds_block) are compiled below, on
+ * the reference's own numbers.  Plain C99, no Python headers: loaded with ctypes (droopstop.kernel).
  * The arithmetic is the reference's, in another order: results agree to round-off, amplified by
  * the impacts as any other change of order is (tests/test_kernel.py measures it).
  */
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 6
+#define DS_KERNEL_VERSION 7
 
 typedef struct {
     /* sizes */
@@ -215,36 +216,53 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
     }
 }
 
-/* One event-free communication step of m internal steps (see the file's comment).
- *   z0 (3n) the state, in (7): Omega, Omega^2 - Omega_q^2, cos psi, sin psi, V_x, V_y, theta_0 at psi;
+/* Up to m internal steps of a communication step (see the file's comment).
+ *   z0 (3n) the state, in (8): Omega, Omega^2 - Omega_q^2, cos psi, sin psi, V_x, V_y, theta_0 at psi,
+ *   and whether the held load is given (1: f holds it and z0's acceleration is already the one for
+ *   it: the rest of an interval after an event; 0: computed from z0, the acceleration recomputed);
  *   vz (ns) the airwake; work: at least 11 n + N + 6 ns + 3 n_ev (+ r with a stacked operator) doubles.
- *   Writes z1 (3n), f (N, the held load when has_load), out (7 + ng): hinge angle, tip deflection,
- *   tip velocity, hinge rate, stop moment, mechanical energy, root moment, strains; books (2): the
- *   dissipation and the external work of the step. */
+ * Returns k, the steps taken before the first that may hold an event (k = m: all of them, and
+ * then out (7 + ng) holds the outputs of the last state: hinge angle, tip deflection, tip velocity,
+ * hinge rate, stop moment, mechanical energy, root moment, strains), having written z1 (3n, the
+ * state after k steps), f (N, the held load when has_load) and books (2: the dissipation and the
+ * external work of the k steps).  A stacked operator has no states between: there k is m or 0.
+ * Returns -1 (nothing to keep) when a load or a state is not finite. */
 int ds_step(const ds_plan *p, const double *z0, const double *in, const double *vz, double *z1, double *f,
             double *out, double *books, double *work, int m)
 {
     const int n = p->n, N = p->N, s = 3 * n, n_ev = p->n_ev;
     double *za = work, *zb = za + s, *g = zb + s, *rhs = g + n, *bg = rhs + n, *fl = bg + s, *wns = fl + N;
     double *gp = wns + 6 * p->ns, *dp = gp + n_ev, *lo = dp + n_ev, *y = lo + n_ev;
-    if (m < 1) return 0;
+    const int given = in[7] != 0.0;
+    if (m < 1) return -1;
     memcpy(za, z0, sizeof(double) * s);
     const double *x0 = z0, *v0 = z0 + n;
     for (int i = 0; i < n; i++) g[i] = 0.0;
     if (p->has_load) {
-        held_load(p, x0, v0, in, vz, fl, g, wns);
+        if (given) {
+            memcpy(fl, f, sizeof(double) * N);
+            for (int j = 0; j < n; j++) {
+                double t = 0.0;
+                for (int k = 0; k < N; k++) t += p->T[(long)k * n + j] * fl[k];
+                g[j] = t;
+            }
+        } else
+            held_load(p, x0, v0, in, vz, fl, g, wns);
         for (int k = 0; k < N; k++)
-            if (!isfinite(fl[k])) return 0;
+            if (!isfinite(fl[k])) return -1;
         /* the acceleration of the new load: M^-1 (f_c - C v - K x + g) */
-        for (int i = 0; i < n; i++)
-            rhs[i] = p->fc[i] - dot(p->C + (long)i * n, v0, n) - dot(p->K + (long)i * n, x0, n) + g[i];
-        for (int i = 0; i < n; i++) za[2 * n + i] = p->has_minv ? dot(p->Minv + (long)i * n, rhs, n) : rhs[i];
+        if (!given) {
+            for (int i = 0; i < n; i++)
+                rhs[i] = p->fc[i] - dot(p->C + (long)i * n, v0, n) - dot(p->K + (long)i * n, x0, n) + g[i];
+            for (int i = 0; i < n; i++) za[2 * n + i] = p->has_minv ? dot(p->Minv + (long)i * n, rhs, n) : rhs[i];
+        }
     }
     for (int e = 0; e < n_ev; e++) lo[e] = (p->loaded[e] && p->has_load) ? dot(p->lrow + (long)e * N, fl, N) : 0.0;
     double diss = 0.0;
     double *zn;
+    int done = m;
     if (p->W) {
-        if (m != p->m) return 0;
+        if (m != p->m) return -1;
         const int re = 2 * (m + 1) * n_ev;
         for (int i = 0; i < p->r; i++) {
             double t = dot(p->W + (long)i * s, za, s) + p->w[i];
@@ -252,21 +270,27 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
             y[i] = t;
         }
         for (int i = 0; i < re; i++)
-            if (!isfinite(y[i])) return 0;
-        for (int e = 0; e < n_ev; e++) {
+            if (!isfinite(y[i])) return -1;
+        for (int e = 0; e < n_ev && done; e++) {
             const double *G = y + 2 * (m + 1) * e, *D = G + (m + 1);
             double ga = G[0] + lo[e], da = D[0];
             for (int k = 1; k <= m; k++) {
                 double ge = G[k] + lo[e], de = D[k];
-                if (may_hit(ga, da, ge, de, p->h, p->falling[e], p->inside[e])) return 0;
+                if (may_hit(ga, da, ge, de, p->h, p->falling[e], p->inside[e])) {
+                    done = 0; /* no states between: the rest from the start */
+                    break;
+                }
                 ga = ge;
                 da = de;
             }
         }
-        for (int i = 0; i < p->n_u; i++) diss += y[re + i] * y[re + i];
-        zn = y + re + p->n_u;
-        for (int i = 0; i < s; i++)
-            if (!isfinite(zn[i])) return 0;
+        if (done) {
+            for (int i = 0; i < p->n_u; i++) diss += y[re + i] * y[re + i];
+            zn = y + re + p->n_u;
+            for (int i = 0; i < s; i++)
+                if (!isfinite(zn[i])) return -1;
+        } else
+            zn = za;
     } else {
         double *zc = za;
         const double h = p->h, h2 = 0.5 * h, h4 = 0.25 * h * h;
@@ -287,13 +311,18 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
                 zn[i] = zc[i] + h * zc[n + i] + h4 * as;
             }
             for (int i = 0; i < s; i++)
-                if (!isfinite(zn[i])) return 0;
+                if (!isfinite(zn[i])) return -1;
+            int hit = 0;
             for (int e = 0; e < n_ev; e++) {
                 double ge = dot(p->E + (long)e * n, zn, n) + p->eoff[e] + lo[e];
                 double de = dot(p->E + (long)e * n, zn + n, n);
-                if (may_hit(gp[e], dp[e], ge, de, p->h, p->falling[e], p->inside[e])) return 0;
+                if (may_hit(gp[e], dp[e], ge, de, p->h, p->falling[e], p->inside[e])) hit = 1;
                 gp[e] = ge;
                 dp[e] = de;
+            }
+            if (hit) {
+                done = k - 1; /* step k may hold an event: the state before it */
+                break;
             }
             for (int q = 0; q < p->n_lt; q++) {
                 const double *Lq = p->Lt + (long)q * n;
@@ -305,16 +334,21 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
             zc = zn;
             zn = t;
         }
-        zn = zc; /* the last state */
+        zn = zc; /* the last state taken */
     }
-    if (!isfinite(diss)) return 0;
+    if (!isfinite(diss)) return -1;
     double work_ext = 0.0;
     if (p->has_load)
         for (int i = 0; i < n; i++) work_ext += g[i] * (zn[i] - x0[i]);
+    memcpy(z1, zn, sizeof(double) * s);
+    if (p->has_load) memcpy(f, fl, sizeof(double) * N);
+    books[0] = diss;
+    books[1] = work_ext;
+    if (done < m) return done;
     /* outputs of z1 = [x1, v1, a1] */
     const int nl = p->nl, ng = p->ng;
     double cols[64], q[2] = {0.0, 0.0};
-    if (nl > 64) return 0;
+    if (nl > 64) return -1;
     for (int i = 0; i < nl; i++) cols[i] = dot(p->L + (long)i * 2 * n, zn, 2 * n) + p->off[i];
     for (int c = 0; c < 2; c++)
         for (int i = 0; i < n; i++) q[c] += zn[c * n + i] * dot(p->L + (long)(nl + c * n + i) * 2 * n, zn, 2 * n);
@@ -337,11 +371,7 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     out[5] = kinetic + elastic + st + gravity;
     out[6] = cols[2 + ng];
     for (int k = 0; k < ng; k++) out[7 + k] = cols[2 + k];
-    memcpy(z1, zn, sizeof(double) * s);
-    if (p->has_load) memcpy(f, fl, sizeof(double) * N);
-    books[0] = diss;
-    books[1] = work_ext;
-    return 1;
+    return m;
 }
 
 /* ---------------------------------------------------------------------------------------------
