@@ -30,6 +30,7 @@ from .phase import DROOP, FLAP, FREE, STATUS_NAMES, Config, Phase
 from .shared import lookup
 
 __all__ = [
+    "PhaseTable",
     "FREE",
     "DROOP",
     "FLAP",
@@ -46,6 +47,46 @@ __all__ = [
 def mechanical(kinetic, elastic, stop, gravity):
     """The mechanical energy [J]: the one place its four terms are summed (floats or arrays)."""
     return kinetic + elastic + stop + gravity
+
+
+class PhaseTable(dict):
+    """{status: Phase} of one configuration, each phase built when it is first used: a new
+    rotor-speed level of a run-up needs the current status's phase only, not all three (each is
+    tens of microseconds, and a run-up makes 60 levels).  Iterates over the statuses in order,
+    building the rest."""
+
+    def __init__(self, statuses, build, config):
+        super().__init__()
+        self.statuses = tuple(statuses)
+        self._build, self._config = build, config
+
+    def __missing__(self, status):
+        if status not in self.statuses:
+            raise KeyError(status)
+        ph = self._build(status, self._config)
+        dict.__setitem__(self, status, ph)
+        return ph
+
+    def __contains__(self, status) -> bool:
+        return status in self.statuses
+
+    def __iter__(self):
+        return iter(self.statuses)
+
+    def __len__(self) -> int:
+        return len(self.statuses)
+
+    def get(self, status, default=None):
+        return self[status] if status in self.statuses else default
+
+    def keys(self):
+        return list(self.statuses)
+
+    def values(self):
+        return [self[st] for st in self.statuses]
+
+    def items(self):
+        return [(st, self[st]) for st in self.statuses]
 
 
 class ImpactSystem:
@@ -131,9 +172,10 @@ class ImpactSystem:
         return (FREE, DROOP, FLAP) if self.flap_stop else (FREE, DROOP)
 
     def phases_of(self, config: Config) -> dict:
+        """{status: Phase} of ``config`` (a :class:`PhaseTable`: each phase built when first used)."""
         table = self._phase_sets.get(config)
         if table is None:
-            table = lookup(self.shared, "phases", config, lambda: {st: self._phase(st, config) for st in self.statuses})
+            table = lookup(self.shared, "phases", config, lambda: PhaseTable(self.statuses, self._phase, config))
             self._phase_sets[config] = table
             if len(self._phase_sets) > self._config_cache_size:
                 self._phase_sets.popitem(last=False)
