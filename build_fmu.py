@@ -61,12 +61,20 @@ def guard_header(model_description: bytes) -> str:
         f'#define GUARD_INNER_LIBRARY "{inner_library(root.find("CoSimulation").get("modelIdentifier"))}"',
         "static const struct guard_var GUARD_VARS[] = {",
     ]
+    rows = []
     for sv in root.iter("ScalarVariable"):
         kind = next(c.tag for c in sv if c.tag in _TYPES)
         causality = _CAUSALITY[sv.get("causality", "local")]
         variability = _VARIABILITY[sv.get("variability", "continuous")]
         name = sv.get("name").replace("\\", "\\\\").replace('"', '\\"')
-        lines.append(f'    {{{sv.get("valueReference")}u, {_TYPES[kind]}, {causality}, {variability}, "{name}"}},')
+        vr = int(sv.get("valueReference"))
+        rows.append((vr, f'    {{{vr}u, {_TYPES[kind]}, {causality}, {variability}, "{name}"}},'))
+    vrs = [vr for vr, _ in rows]
+    if len(set(vrs)) != len(vrs):
+        raise ValueError("the guard needs value references unique across types (pythonfmu numbers them so)")
+    # sorted by value reference: the guard finds a variable by binary search (it checks every
+    # reference of every get and set call, a hundred per communication step)
+    lines += [line for _, line in sorted(rows)]
     lines.append("};")
     return "\n".join(lines) + "\n"
 

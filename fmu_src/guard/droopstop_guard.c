@@ -254,10 +254,19 @@ static fmi2Status finish(Guard *g, const char *fn, fmi2Status s) {
 #define CALL0(fn) (g->worst = fmi2OK, finish(g, #fn, P.fn(g->inner)))
 
 /* ------------------------------------------------------------------ value references */
+/* GUARD_VARS is sorted by value reference (build_fmu.guard_header): pythonfmu numbers them 0, 1, ..
+ * so the reference is usually its own index; otherwise a binary search */
 static const struct guard_var *variable(fmi2ValueReference vr) {
-    for (size_t i = 0; i < N_VARS; i++)
-        if (GUARD_VARS[i].vr == vr) return &GUARD_VARS[i];
-    return NULL;
+    if (vr < N_VARS && GUARD_VARS[vr].vr == vr) return &GUARD_VARS[vr];
+    size_t lo = 0, hi = N_VARS;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (GUARD_VARS[mid].vr < vr)
+            lo = mid + 1;
+        else
+            hi = mid;
+    }
+    return lo < N_VARS && GUARD_VARS[lo].vr == vr ? &GUARD_VARS[lo] : NULL;
 }
 
 static const char *TYPE_NAME[] = {"Real", "Integer", "Boolean", "String"};
