@@ -11,6 +11,7 @@ only defines things.
 
 from __future__ import annotations
 
+import operator
 import uuid
 from xml.etree.ElementTree import Element, SubElement
 
@@ -154,6 +155,8 @@ class DroopStopBlade(Fmi2Slave):
         }
         in_names = {i.name for i in INPUTS}
         self._input_names = {vr: var.name for vr, var in self.vars.items() if var.name in in_names}
+        self._picks = {}  # (type, references) -> itemgetter of those outputs, or False (_table_get)
+        self._keys = {}  # references -> the input names (set_real)
         # value reference -> setter of the settable Reals (a master sets every input at every step)
         self._real_setters = {
             vr: var.setter for vr, var in self.vars.items() if isinstance(var, Real) and var.setter is not None
@@ -259,14 +262,23 @@ class DroopStopBlade(Fmi2Slave):
     def _table_get(self, kind, convert, vrs):
         core = self._core
         if core is not None:
-            # while stepping, a master reads the outputs after every step: by name from the current
-            # point's record, without a getter call each (a third of the FMU's cost above its floor)
-            names = self._output_names[kind]
-            out = core.outputs
-            try:
-                return [convert(out[names[vr]]) for vr in vrs]
-            except KeyError:
-                pass  # not all outputs: the getters below
+            # while stepping, a master reads the outputs after every step, with the same references
+            # each time: by name from the current point's record, one itemgetter per list of
+            # references (made on its first use), no getter call each
+            key = (kind, tuple(vrs))
+            pick = self._picks.get(key)
+            if pick is None:
+                names = self._output_names[kind]
+                if len(vrs) and all(vr in names for vr in vrs):
+                    got = operator.itemgetter(*(names[vr] for vr in vrs))
+                    pick = (lambda out, got=got: (got(out),)) if len(vrs) == 1 else got
+                else:
+                    pick = False  # not all outputs: the getters below
+                if len(self._picks) > 64:
+                    self._picks.clear()
+                self._picks[key] = pick
+            if pick:
+                return list(map(convert, pick(core.outputs)))
         getters = self._getters[kind]
         try:
             return [convert(getters[vr]()) for vr in vrs]
@@ -319,16 +331,18 @@ class DroopStopBlade(Fmi2Slave):
         if core is not None:
             # while stepping, a master sets the inputs before every step: stored by name as the
             # setters store them (checked when the next step starts)
-            names = self._input_names
-            try:
-                keys = [names[vr] for vr in vrs]
-            except KeyError:
-                pass  # not all inputs: the setters below (which log a refusal)
-            else:
-                inputs = core.inputs
-                for key, value in zip(keys, values):
-                    inputs[key] = value
+            ref = tuple(vrs)
+            keys = self._keys.get(ref)
+            if keys is None:
+                names = self._input_names
+                keys = tuple(names[vr] for vr in ref) if all(vr in names for vr in ref) else False
+                if len(self._keys) > 64:
+                    self._keys.clear()
+                self._keys[ref] = keys
+            if keys:
+                core.inputs.update(zip(keys, values))
                 return
+            # not all inputs: the setters below (which log a refusal)
         setters = self._real_setters
         try:
             calls = [setters[vr] for vr in vrs]

@@ -187,6 +187,7 @@ def fmi_outputs(record: dict, status: int, droop_contacts: int, last_contact: fl
 
 
 _le = operator.le
+_GET_INPUTS = operator.itemgetter(*_INPUT_NAMES)  # (a tuple of the inputs' values in INPUTS order)
 _LO_LIST, _HI_LIST = _INPUT_LO.tolist(), _INPUT_HI.tolist()
 
 
@@ -330,7 +331,7 @@ class BladeCoSim:
         try:
             # as Python floats, compared by map (a master sets every input before every step: this
             # runs at every step, and numpy's array round trip costs more for 46 numbers)
-            u = list(map(float, map(inputs.__getitem__, _INPUT_NAMES)))
+            u = list(map(float, _GET_INPUTS(inputs)))
             fine = all(map(_le, _LO_LIST, u)) and all(map(_le, u, _HI_LIST))  # NaN compares False
         except (TypeError, ValueError):
             fine = False
@@ -360,7 +361,9 @@ class BladeCoSim:
         # the inputs as checked by _check_inputs, in INPUTS order
         u = self._u
         aero = self.aero
-        vz = np.array(u[6 : 6 + aero.n_stations]) if aero is not None else 0.0
+        # the airwake as a list of the checked floats: the compiled step copies it as it is, the
+        # reference's aerodynamic load converts it (vz - S v)
+        vz = u[6 : 6 + aero.n_stations] if aero is not None else 0.0
         return RotorInputs(u[0], (u[1], u[2], u[3]), (u[4], u[5]), vz)
 
     def do_step(self, t: float, h: float) -> tuple[bool, str]:
@@ -433,7 +436,7 @@ class BladeCoSim:
         # the library's record of the current point (ImpactSystem.outputs, or the compiled step's,
         # which computes the same), bit-identical to the rows of simulate_drop, then by FMI names
         solver = self.solver
-        _, _, (diss, loss, work) = solver.point()
+        diss, loss, work = solver._books()
         st = solver.contact
         y = self.run.point_outputs()
         y["dissipated"], y["impact_loss"], y["external_work"] = float(diss), float(loss), float(work)

@@ -112,7 +112,7 @@ class RotorInputs:
     omega: float = 0.0
     pitch: tuple = (0.0, 0.0, 0.0)
     wind: tuple = (0.0, 0.0)
-    vz: np.ndarray | float = 0.0
+    vz: np.ndarray | list | float = 0.0
 
 
 @dataclass

@@ -228,14 +228,14 @@ class KernelStep:
         unit = run.unit
         self.solver, self.system, self.model, self.aero = unit.solver, unit.system, unit.model, unit.aero
         self._ns = self.aero.n_stations if self.aero is not None else 0  # aerodynamic stations
-        self._vz = np.zeros(max(1, self._ns))
+        self._vz = (ctypes.c_double * max(1, self._ns))()  # the airwake at the stations [m/s]
         N = self.model.n_dof
         self._N = N
         # ctypes arrays: an item read is a Python float, no numpy scalar in between
         self._out = (ctypes.c_double * (NOUT + len(self.system.gauges)))()
         self._books = (ctypes.c_double * 2)()
         self._in = (ctypes.c_double * 8)()  # item assignment is cheaper than numpy's
-        self._addr = [ctypes.addressof(a) for a in (self._in, self._out, self._books)] + [self._vz.ctypes.data]
+        self._addr = [ctypes.addressof(a) for a in (self._in, self._out, self._books, self._vz)]
         self._call = lib.ds_step
         self._plans = {}
         self._statics = {}  # (status, coordinates, has_load) -> speed-independent plan arrays
@@ -243,6 +243,7 @@ class KernelStep:
         self.n_steps = 0  # communication steps taken by the kernel
         self.n_reference = 0  # steps the kernel declined (the reference path took them)
         self.n_events = 0  # of the steps taken, those with a possible event inside (see _rest)
+        self._last_plan = (None, 0.0, False, 0, None)  # (phase, h, has_load, m or 0, plan)
         self._last_full = False
         self._z_out = None
         self._z_addr = 0
@@ -394,13 +395,13 @@ class KernelStep:
         if solver.status_flag != _RUNNING or solver.loads.active or solver._work_end is not None:
             return False
         omega = float(inp.omega)
-        droop, flap = run.schedule.next(system.config, omega / run.nominal_speed)
+        old = system.config
+        droop, flap = run.schedule.next(old, omega / run.nominal_speed)
+        if droop != old.droop or flap != old.flap:
+            return False  # the reference retracts or extends the stop (a release, an event)
         q = run.resolution * run.nominal_speed
         omega_q = omega if q == 0 else round(omega / q) * q
-        config = _Config(omega_q, droop, flap)
-        old = system.config
-        if config != old and (droop != old.droop or flap != old.flap):
-            return False  # the reference retracts or extends the stop (a release, an event)
+        config = old if omega_q == old.omega else _Config(omega_q, droop, flap)
         rest = omega * omega - omega_q * omega_q
         has_load = self.aero is not None or rest != 0
         if not has_load and solver.f_held is not None:
@@ -417,17 +418,23 @@ class KernelStep:
         contact = solver.contact
         if n0 <= 1 or (solver.work_limit is not None and n0 > solver.work_limit):
             return False
-        if h != prev and (config != old or n0 > _FAST_STEPS or (system.phases[contact].key, h, n0) not in solver._fast):
+        if h != prev and (
+            config is not old or n0 > _FAST_STEPS or (system.phases[contact].key, h, n0) not in solver._fast
+        ):
             return False  # a one-off step (the reference builds no operators for it either)
         ns = self._ns
         if ns:
             vz = inp.vz
-            if type(vz) is not np.ndarray or vz.dtype != np.float64:
+            if type(vz) is list and len(vz) == ns:
+                self._vz[:] = vz  # (BladeCoSim's checked floats)
+            else:
                 vz = np.asarray(vz, float)
-            if vz.shape != (ns,) and vz.shape != ():
-                return False  # the reference path reports it
-            self._vz[:ns] = vz
-        if config == old:
+                if vz.shape == ():
+                    vz = np.full(ns, float(vz))
+                elif vz.shape != (ns,):
+                    return False  # the reference path reports it
+                self._vz[:] = vz.tolist()
+        if config is old:
             return self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
         # a new rotor-speed level with the same stops: the reference's own reconfiguration (the
         # centrifugal potential's change booked as external work, the acceleration recomputed),
@@ -449,16 +456,20 @@ class KernelStep:
         """The n0 internal steps of size h in the current configuration (see :meth:`step`)."""
         run, solver, system = self.run, self.solver, self.system
         contact = solver.contact
-        key = system.phases[contact].key
+        ph = system.phases[contact]
         # a parked rotor (drops; Omega_q = 0) keeps its configuration: the m steps in one product of
         # the reference's stacked operator.  A turning one changes it every few dozen steps (a new
         # rotor-speed level), where building that operator costs more than it saves: the steps one
         # by one.  Decided by the configuration alone, so that a run's numbers never depend on what
         # an earlier run or a restored state left in a cache.
         stacked = system.config.omega == 0 and n0 <= _BLOCK
-        plans = self._plans
-        plan = plans.get((key, h, has_load, n0) if stacked else (key, h, has_load))
+        last = self._last_plan  # the plan of the last step, most often this one's
+        if last[0] is ph and last[1] == h and last[2] == has_load and last[3] == (n0 if stacked else 0):
+            plan = last[4]
+        else:
+            plan = self._plans.get((ph.key, h, has_load, n0) if stacked else (ph.key, h, has_load))
         if plan is None:
+            key, plans = ph.key, self._plans
             try:
                 with single():  # the plan's operators: small matrices (droopstop.threads)
                     plan = plans.get((key, h, has_load)) or self._plan(contact, h, has_load)
@@ -466,6 +477,7 @@ class KernelStep:
                         plan = self._stacked(plan, contact, h, has_load, n0)
             except _FAILURES:
                 return False  # nothing changed: the reference path meets the same and reports it
+        self._last_plan = (ph, h, has_load, n0 if stacked else 0, plan)
         p_addr, _keep, work, size = plan
         cps, sps = math.cos(run.psi), math.sin(run.psi)
         pitch, wind = inp.pitch, inp.wind
