@@ -92,7 +92,8 @@ class _Plan(ctypes.Structure):
 
 
 def _source_hash() -> str:
-    return hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:16]
+    """SHA-256 of step.c and the compiler flags: a change of either never loads a stale binary."""
+    return hashlib.sha256(SOURCE.read_bytes() + " ".join(CFLAGS).encode()).hexdigest()[:16]
 
 
 def library_name() -> str:

@@ -88,7 +88,7 @@ int ds_kernel_version(void) { return DS_KERNEL_VERSION; }
 
 /* four partial sums: the additions of one sum do not wait on each other (a single accumulator
  * is bound by the latency of the add, about 3x slower here) */
-static double dot(const double *a, const double *b, int n)
+static inline double dot(const double *a, const double *b, int n)
 {
     double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
     int i = 0;
@@ -324,10 +324,13 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
                 done = k - 1; /* step k may hold an event: the state before it */
                 break;
             }
+            /* the step's mean velocity once, then its damping roots (the same products) */
+            double *vb = bg; /* (bg's first 2n entries are free: only its acceleration rows are used) */
+            for (int i = 0; i < n; i++) vb[i] = 0.5 * (zc[n + i] + zn[n + i]);
             for (int q = 0; q < p->n_lt; q++) {
                 const double *Lq = p->Lt + (long)q * n;
                 double u = 0.0;
-                for (int i = 0; i < n; i++) u += Lq[i] * (0.5 * (zc[n + i] + zn[n + i]));
+                for (int i = 0; i < n; i++) u += Lq[i] * vb[i];
                 diss += u * u;
             }
             double *t = zc;
