@@ -236,3 +236,17 @@ def test_an_engagement_on_the_reference_path_with_compiled_location_is_the_refer
     else:
         scale = np.maximum(np.ptp(ref, axis=0), 1e-300)
         assert float(np.max(np.abs(fast - ref) / scale)) <= 1e-10
+
+
+def test_drops_in_two_threads_are_the_drops_run_alone(engine, model):
+    """ctypes releases the GIL while the compiled location and blocks run: two threads locating at
+    once must not share anything they write."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    engine("compiled")
+    cases = [("swap_on", 4, 9.7), ("swap_off", 6, 5.2), ("swap_on", 4, 2.6), ("swap_off", 6, 9.7)] * 2
+    alone = [_drop(model, m, k, a) for m, k, a in cases]
+    with ThreadPoolExecutor(2) as pool:
+        together = list(pool.map(lambda c: _drop(model, *c), cases))
+    for a, b in zip(together, alone):
+        _assert_same(a, b, bits=True)

@@ -753,9 +753,6 @@ class Locator:
         self.numpy_bits = self._reproduces_numpy(lib)
         self.einsum_order = self._sums_as_einsum(lib)
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
-        self._h_star = ctypes.c_double()
-        self._counts = (ctypes.c_int * 1)()
-        self._out_addr = (ctypes.addressof(self._h_star), ctypes.addressof(self._counts))
 
     def _reproduces_numpy(self, lib) -> bool:
         """Whether scipy's ddot reproduces numpy's "@" here, bit for bit, on fixed vectors of 1 to 40
@@ -843,20 +840,23 @@ class Locator:
         if g is not None and (g.dtype != np.float64 or not g.flags.c_contiguous):
             g = _c(g)
         lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
-        work = np.empty(11 * n + n * n + 14)  # z* (3n), then the sub-step's work (8n + n^2 + 12)
-        ipiv = np.empty(max(1, n), np.intc)
-        a_h, a_counts = self._out_addr
+        # everything the call writes is this call's own (ctypes releases the GIL: another thread's
+        # location may run meanwhile): z* (3n), h*, then the sub-step's work (8n + n^2 + 12); the
+        # pivots (n), then the count of sub-step solves
+        work = np.empty(11 * n + n * n + 15)
+        ipiv = np.empty(n + 1, np.intc)
+        a_h, a_counts = work.ctypes.data + 8 * 3 * n, ipiv.ctypes.data + 4 * n
         with single():  # getrf/getrs: small matrices (droopstop.threads)
             k = self._call(
                 addr, z0.ctypes.data, z1.ctypes.data, h, None if g is None else g.ctypes.data, lo.ctypes.data,
-                work.ctypes.data, a_h, work.ctypes.data + 8 * (3 * n + 2), ipiv.ctypes.data, a_counts,
+                work.ctypes.data, a_h, work.ctypes.data + 8 * (3 * n + 3), ipiv.ctypes.data, a_counts,
             )  # fmt: skip
-        solver.n_factorizations += self._counts[0]
+        solver.n_factorizations += int(ipiv[n])
         if k == -2:
             return DECLINED
         if k < 0:
             return None
-        return ph.events[k], self._h_star.value, work[: 3 * n], None
+        return ph.events[k], float(work[3 * n]), work[: 3 * n], None
 
 
     def block(self, solver, ph, h: float, m: int, P, S, Q, B, g):
