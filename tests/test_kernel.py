@@ -314,3 +314,29 @@ def test_the_fmu_ships_the_compiled_kernel(fmu_path):
     so = [n for n in names if "/droopstop/kernel/_step-" in n and n.endswith(".so")]
     assert so and so[0].endswith(K.library_name()), (so, K.library_name())
     assert any(n.endswith("droopstop/kernel/step.c") for n in names)
+
+
+def test_units_sharing_operators_step_in_two_threads_as_alone(engine):
+    """Identical units share their plans (droopstop.shared); ctypes releases the GIL during a
+    compiled step, so units in two threads must each step with scratch memory of their own."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import droopstop.shared as shared
+
+    engine("compiled")
+
+    def run(_):
+        c = _engaging()
+        nr, rows = c.nominal_speed, []
+        for k in range(600):
+            c.set_inputs({"rotor.speed": 0.2 * nr * k / 600, "wind.u": 20.6, "blade.pitch": 0.052})
+            assert c.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+            rows.append([float(v) for v in c.outputs.values()])
+        return np.array(rows)
+
+    shared.clear()
+    alone = run(0)
+    with ThreadPoolExecutor(2) as pool:
+        together = list(pool.map(run, range(6)))
+    for rows in together:
+        assert np.array_equal(rows, alone)

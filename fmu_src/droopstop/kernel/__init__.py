@@ -245,6 +245,7 @@ class KernelStep:
         self.n_reference = 0  # steps the kernel declined (the reference path took them)
         self.n_events = 0  # of the steps taken, those with a possible event inside (see _rest)
         self._last_plan = (None, 0.0, False, 0, None)  # (phase, h, has_load, m or 0, plan)
+        self._work, self._work_addr, self._work_len = None, 0, 0  # ds_step's scratch, this unit's own
         self._last_full = False
         self._z_out = None
         self._z_addr = 0
@@ -364,8 +365,9 @@ class KernelStep:
         stop = ops["stop"]
         p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
         p.stop_angle = 0.0 if stop is None else stop
-        work = np.zeros(11 * n + N + 6 * p.ns + 3 * max(1, p.n_ev))
-        return (ctypes.addressof(p), (p, (buf, st), work), _ptr(work), 3 * n)
+        # (the work array is the caller's, not the plan's: plans are shared between units, which
+        # may step in other threads while ctypes has released the GIL)
+        return (ctypes.addressof(p), (p, (buf, st)), 11 * n + N + 6 * p.ns + 3 * max(1, p.n_ev), 3 * n)
 
     def _stacked(self, base, contact: int, h: float, has_load: bool, m: int):
         """The plan of ``base`` with the stacked operator of m steps (NewmarkSolver._block_ops and
@@ -382,8 +384,7 @@ class KernelStep:
             buf, fields = _pack(arrays)
             p = _Plan.from_buffer_copy(base[1][0])
             p.W, p.w, p.H, p.m, p.r, p.n_u = fields["W"], fields["w"], fields.get("H"), m, len(W), n_u
-            work = np.zeros(len(base[1][2]) + len(W))
-            return (ctypes.addressof(p), (p, (base[1][1], buf), work), _ptr(work), base[3])
+            return (ctypes.addressof(p), (p, (base[1][1], buf)), base[2] + len(W), base[3])
 
         return self._keep(key, lookup(getattr(solver, "shared", None), "plans", key, build))
 
@@ -479,7 +480,8 @@ class KernelStep:
             except _FAILURES:
                 return False  # nothing changed: the reference path meets the same and reports it
         self._last_plan = (ph, h, has_load, n0 if stacked else 0, plan)
-        p_addr, _keep, work, size = plan
+        p_addr, _keep, need, size = plan
+        work = self._work_addr if need <= self._work_len else self._grow(need)
         cps, sps = math.cos(run.psi), math.sin(run.psi)
         pitch, wind = inp.pitch, inp.wind
         theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
@@ -632,7 +634,8 @@ class KernelStep:
         contact = solver.contact
         key = (system.phases[contact].key, h, has_load)
         plan = self._plans.get(key) or self._plan(contact, h, has_load)
-        p_addr, _keep, work, size = plan
+        p_addr, _keep, need, size = plan
+        work = self._work_addr if need <= self._work_len else self._grow(need)
         z0 = solver.z
         if z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
             return -1
@@ -650,6 +653,12 @@ class KernelStep:
         if solver._over_work_limit():
             return -1
         return j
+
+    def _grow(self, need: int) -> int:
+        """A scratch array of at least ``need`` doubles for ds_step; its address."""
+        self._work = np.zeros(max(need, 2 * self._work_len))
+        self._work_addr, self._work_len = self._work.ctypes.data, len(self._work)
+        return self._work_addr
 
     def _new_state(self, size: int):
         """A fresh array (size,) for the next state and its address: views of a slab never handed
