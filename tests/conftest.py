@@ -84,3 +84,18 @@ def reference_kernel(monkeypatch):
     yield
     monkeypatch.delenv("DROOPSTOP_KERNEL", raising=False)
     kernel.reset()
+
+
+@pytest.fixture
+def engine(monkeypatch):
+    """engine(kind) selects the compiled step ('compiled') or the numpy reference ('reference') for
+    the objects built next (DROOPSTOP_KERNEL, droopstop.kernel.reset)."""
+    import droopstop.kernel as kernel
+
+    def select(kind):
+        monkeypatch.setenv("DROOPSTOP_KERNEL", kind)
+        kernel.reset()
+
+    yield select
+    monkeypatch.delenv("DROOPSTOP_KERNEL", raising=False)
+    kernel.reset()

@@ -21,19 +21,6 @@ from conftest import ROOT
 FLOATS = [o.name for o in OUTPUTS if o.kind is float]
 
 
-@pytest.fixture
-def engine(monkeypatch):
-    """engine(kind) selects the kernel ('compiled') or the reference for the objects built next."""
-
-    def select(kind):
-        monkeypatch.setenv("DROOPSTOP_KERNEL", kind)
-        K.reset()
-
-    yield select
-    monkeypatch.delenv("DROOPSTOP_KERNEL", raising=False)
-    K.reset()
-
-
 def _run(scenario, method=None, kind="compiled"):
     params = dict(scenario.parameters)
     if isinstance(method, int):  # a number of modes: the default method with more modes

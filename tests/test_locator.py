@@ -15,11 +15,9 @@ import numpy as np
 import pytest
 
 import droopstop.kernel as K
-from droopstop import BladeModel
 from droopstop.drop import simulate_drop
 from droopstop.events import GapEvent
 from droopstop.phase import FREE, Phase
-from droopstop.presets import model_blade
 from droopstop.solvers import newmark as NM
 from droopstop.units import DEG
 
@@ -29,20 +27,9 @@ COLS = [
 ]  # fmt: skip
 
 
-@pytest.fixture(scope="module")
-def model():
-    return BladeModel(model_blade(), 24)
-
-
 @pytest.fixture
-def engine(monkeypatch):
-    def select(kind):
-        monkeypatch.setenv("DROOPSTOP_KERNEL", kind)
-        K.reset()
-
-    yield select
-    monkeypatch.delenv("DROOPSTOP_KERNEL", raising=False)
-    K.reset()
+def model(model_blade_model):
+    return model_blade_model
 
 
 def _drop(model, method, modes, angle, **kw):
