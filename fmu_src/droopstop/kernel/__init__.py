@@ -879,14 +879,22 @@ class Locator:
         if b_f and not (B.flags.f_contiguous and B.dtype == np.float64):
             return None
         n = ph.n
-        lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
-        Z = np.empty((m, 3 * n))
-        sd = np.empty(m)
-        work = np.empty(4 * m * n + 3 * n + 2 * m + 16)
+        # the outputs and the scratch: the solver's own buffers for this size (the caller copies
+        # out of Z and sums sd before the next block; a solver steps in one thread at a time)
+        bufs = solver.__dict__.setdefault("_block_buffers", {})
+        got = bufs.get((m, n))
+        if got is None:
+            arrays = (np.empty((m, 3 * n)), np.empty(m), np.empty(4 * m * n + 3 * n + 2 * m + 16), np.empty(64))
+            got = bufs[(m, n)] = (arrays, [a.ctypes.data for a in arrays])
+        (Z, sd, _, lo), (a_Z, a_sd, a_work, a_lo) = got
+        if len(ph.events) > len(lo):
+            return None
+        for e, ev in enumerate(ph.events):
+            lo[e] = solver._event_load(ev, solver.t)
         j = self._block(
             addr, h, m, P.ctypes.data, S.ctypes.data, None if Q is None else Q.ctypes.data,
             None if B is None else B.ctypes.data, int(b_f), None if g is None else g.ctypes.data, z0.ctypes.data,
-            lo.ctypes.data, Z.ctypes.data, sd.ctypes.data, work.ctypes.data,
+            a_lo, a_Z, a_sd, a_work,
         )  # fmt: skip
         return None if j < 0 else (Z, j, sd[:j])
 
