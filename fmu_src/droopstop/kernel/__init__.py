@@ -199,6 +199,18 @@ def _ptr(a):
     return None if a is None else a.__array_interface__["data"][0]
 
 
+_CHAR = ctypes.c_char
+
+
+def _addr(a) -> int:
+    """The data address of a contiguous array: through its buffer (0.3 us), which is a third of what
+    numpy's ``a.ctypes.data`` costs (it makes a helper object each time; a block asks for five)."""
+    try:
+        return ctypes.addressof(_CHAR.from_buffer(a))
+    except (TypeError, ValueError, BufferError):  # read-only, empty or not contiguous
+        return a.ctypes.data
+
+
 def _c(a, dtype=float):
     return np.ascontiguousarray(a, dtype=dtype)
 
@@ -494,7 +506,7 @@ class KernelStep:
         elif z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
             return False
         else:
-            z0_addr = z0.ctypes.data
+            z0_addr = _addr(z0)
         # the new state and the held load, fresh views of the slab (see _new_state)
         N = self._N
         region, z1_addr = self._new_state(size + N)
@@ -645,7 +657,7 @@ class KernelStep:
             region[size:] = solver.f_held
         self._in[7] = 1.0  # the held load given (ds_step)
         a_in, a_out, a_books, a_vz = self._addr
-        j = self._call(p_addr, z0.ctypes.data, a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, m)
+        j = self._call(p_addr, _addr(z0), a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, m)
         if j < 0:
             return -1
         self._commit(region, z1_addr, size, j, has_load)
@@ -854,11 +866,12 @@ class Locator:
         # pivots (n), then the count of sub-step solves
         work = np.empty(11 * n + n * n + 15)
         ipiv = np.empty(n + 1, np.intc)
-        a_h, a_counts = work.ctypes.data + 8 * 3 * n, ipiv.ctypes.data + 4 * n
+        a_work, a_ipiv = _addr(work), _addr(ipiv)
+        a_h, a_counts = a_work + 8 * 3 * n, a_ipiv + 4 * n
         with single():  # getrf/getrs: small matrices (droopstop.threads)
             k = self._call(
-                addr, z0.ctypes.data, z1.ctypes.data, h, None if g is None else g.ctypes.data, lo.ctypes.data,
-                work.ctypes.data, a_h, work.ctypes.data + 8 * (3 * n + 3), ipiv.ctypes.data, a_counts,
+                addr, _addr(z0), _addr(z1), h, None if g is None else _addr(g), _addr(lo),
+                a_work, a_h, a_work + 8 * (3 * n + 3), a_ipiv, a_counts,
             )  # fmt: skip
         solver.n_factorizations += int(ipiv[n])
         if k == -2:
@@ -892,8 +905,8 @@ class Locator:
         for e, ev in enumerate(ph.events):
             lo[e] = solver._event_load(ev, solver.t)
         j = self._block(
-            addr, h, m, P.ctypes.data, S.ctypes.data, None if Q is None else Q.ctypes.data,
-            None if B is None else B.ctypes.data, int(b_f), None if g is None else g.ctypes.data, z0.ctypes.data,
+            addr, h, m, _addr(P), _addr(S), None if Q is None else _addr(Q),
+            None if B is None else B.ctypes.data, int(b_f), None if g is None else _addr(g), _addr(z0),
             a_lo, a_Z, a_sd, a_work,
         )  # fmt: skip
         return None if j < 0 else (Z, j, sd[:j])
