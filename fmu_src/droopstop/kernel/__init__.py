@@ -53,7 +53,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..phase import Config
 from ..shared import lookup
+from ..solvers.base import RUNNING
 from ..threads import single
 
 __all__ = ["load", "status", "KernelStep", "Locator", "locator", "SOURCE", "library_name", "compile_to", "reset"]
@@ -259,18 +261,18 @@ class KernelStep:
         self._last_plan = (None, 0.0, False, 0, None)  # (phase, h, has_load, m or 0, plan)
         self._work, self._work_addr, self._work_len = None, 0, 0  # ds_step's scratch, this unit's own
         self._last_full = False
+        from ..solvers import newmark  # (newmark imports this module)
+
+        # the reference's block lengths: a stacked operator of at most BLOCK steps, a communication
+        # step in one product of at most FAST_STEPS
+        self._block_steps, self._fast_steps = newmark.BLOCK, newmark.FAST_STEPS
         self._z_out = None
         self._z_addr = 0
         self._slab, self._slab_addr, self._slab_used = None, 0, 0
 
     @classmethod
     def for_run(cls, run):
-        global _Config, _RUNNING, _FAST_STEPS, _BLOCK
-        from ..dynamics import Config as _Config
-        from ..solvers.base import RUNNING as _RUNNING
-        from ..solvers.newmark import BLOCK as _BLOCK
-        from ..solvers.newmark import FAST_STEPS as _FAST_STEPS
-        from ..solvers.newmark import NewmarkSolver
+        from ..solvers.newmark import NewmarkSolver  # (newmark imports this module)
 
         lib = load()
         if lib is None or not isinstance(run.unit.solver, NewmarkSolver):
@@ -406,7 +408,7 @@ class KernelStep:
         event-free and keeps the stops (a new rotor-speed level is applied here); False (nothing
         changed) otherwise."""
         run, solver, system = self.run, self.solver, self.system
-        if solver.status_flag != _RUNNING or solver.loads.active or solver._work_end is not None:
+        if solver.status_flag != RUNNING or solver.loads.active or solver._work_end is not None:
             return False
         omega = float(inp.omega)
         old = system.config
@@ -415,7 +417,7 @@ class KernelStep:
             return False  # the reference retracts or extends the stop (a release, an event)
         q = run.resolution * run.nominal_speed
         omega_q = omega if q == 0 else round(omega / q) * q
-        config = old if omega_q == old.omega else _Config(omega_q, droop, flap)
+        config = old if omega_q == old.omega else Config(omega_q, droop, flap)
         rest = omega * omega - omega_q * omega_q
         has_load = self.aero is not None or rest != 0
         if not has_load and solver.f_held is not None:
@@ -433,7 +435,7 @@ class KernelStep:
         if n0 <= 1 or (solver.work_limit is not None and n0 > solver.work_limit):
             return False
         if h != prev and (
-            config is not old or n0 > _FAST_STEPS or (system.phases[contact].key, h, n0) not in solver._fast
+            config is not old or n0 > self._fast_steps or (system.phases[contact].key, h, n0) not in solver._fast
         ):
             return False  # a one-off step (the reference builds no operators for it either)
         ns = self._ns
@@ -476,7 +478,7 @@ class KernelStep:
         # rotor-speed level), where building that operator costs more than it saves: the steps one
         # by one.  Decided by the configuration alone, so that a run's numbers never depend on what
         # an earlier run or a restored state left in a cache.
-        stacked = system.config.omega == 0 and n0 <= _BLOCK
+        stacked = system.config.omega == 0 and n0 <= self._block_steps
         last = self._last_plan  # the plan of the last step, most often this one's
         if last[0] is ph and last[1] == h and last[2] == has_load and last[3] == (n0 if stacked else 0):
             plan = last[4]
@@ -567,7 +569,7 @@ class KernelStep:
             ok = False
         finally:
             solver._work_end = None
-        if not ok or solver.status_flag != _RUNNING:
+        if not ok or solver.status_flag != RUNNING:
             solver.rollback(cp)
             self.n_reference += 1
             solver.event_expected = True
@@ -603,7 +605,7 @@ class KernelStep:
                     return True
         # from the event to t_end: NewmarkSolver._finish
         T = t_end
-        while solver.t < T and solver.status_flag == _RUNNING:
+        while solver.t < T and solver.status_flag == RUNNING:
             self._last_full = False
             rem = T - solver.t
             n_full = int(math.floor(rem / h * (1.0 + 1e-12)))
@@ -637,7 +639,7 @@ class KernelStep:
                 continue
             if replan:
                 continue
-        return solver.status_flag == _RUNNING
+        return solver.status_flag == RUNNING
 
     def _segment(self, m: int, h: float, has_load: bool) -> int:
         """Up to m kernel steps of size h from the solver's state with the held load it has (the
