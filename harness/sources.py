@@ -368,15 +368,15 @@ class Airwake:
             elif k == "gust":
                 if term.t0 <= t <= term.t0 + term.duration:
                     out = out + term.ratio * 0.5 * (1 - math.cos(2 * math.pi * (t - term.t0) / term.duration))
-            elif k == "turbulence":
-                if term.ratio != 0:  # zero intensity: the deterministic airwake, bit for bit
-                    if where is None:
-                        where, d = np.asarray(hub, float), self.direction
-                    out = out + term.turbulence_at(t, r, psi, where, d, self.speed)
             else:
-                if where is None:
+                if k == "turbulence" and term.ratio == 0:
+                    continue  # zero intensity: the deterministic airwake, bit for bit
+                if where is None:  # the terms that vary over the deck: the hub and the wind's direction
                     where, d = np.asarray(hub, float), self.direction
-                out = out + term.ratio_at(t, r, psi, where, d, radius)
+                if k == "turbulence":
+                    out = out + term.turbulence_at(t, r, psi, where, d, self.speed)
+                else:
+                    out = out + term.ratio_at(t, r, psi, where, d, radius)
         if isinstance(out, np.ndarray):
             return self.speed * out
         return np.full_like(r, self.speed * out)
