@@ -209,7 +209,7 @@ class RotorRun:
                 status, message = "failed", msg
                 break
             rows.append(self._row())
-        cols = {name: np.array([r[i] for r in rows]) for i, name in enumerate(RotorHistory.COLUMNS)}
+        cols = {name: np.array(col) for name, col in zip(RotorHistory.COLUMNS, zip(*rows))}
         return RotorHistory(cols, list(solver.events), status, message, system.model.blade.length)
 
     def point_outputs(self) -> dict:
@@ -224,23 +224,18 @@ class RotorRun:
 
     def _row(self):
         solver = self.unit.solver
-        _, _, (diss, loss, work) = solver.point()
-        y = self.point_outputs()
-        mech = y["mechanical"]
+        diss, loss, work = solver._books()
+        k = self.kernel
+        if k is not None and k.current:  # the compiled step's record, as point_outputs reads it
+            beta, tip, tip_rate, beta_rate, mech = k.row()
+        else:
+            y = self.point_outputs()
+            beta, tip, tip_rate, beta_rate = y["hinge_angle"], y["tip_deflection"], y["tip_velocity"], y["hinge_rate"]
+            mech = y["mechanical"]
         return (
-            solver.t,
-            y["hinge_angle"],
-            y["tip_deflection"],
-            y["tip_velocity"],
-            y["hinge_rate"],
-            solver.contact,
-            self.psi,
-            self.unit.system.config.omega,
-            mech,
-            diss,
-            loss,
-            work,
-        )
+            solver.t, beta, tip, tip_rate, beta_rate, solver.contact, self.psi, self.unit.system.config.omega, mech,
+            diss, loss, work,
+        )  # fmt: skip
 
 
 @dataclass

@@ -690,6 +690,12 @@ class KernelStep:
         """The solver is still at the point of the kernel's last step (its outputs are its)."""
         return self.solver.z is self._z_out
 
+    def row(self) -> tuple:
+        """(hinge angle, tip deflection, tip velocity, hinge rate, mechanical energy) of the last
+        step the kernel took: the entries of :meth:`outputs` a RotorRun history records."""
+        o = self._out
+        return o[0], o[1], o[2], o[3], o[5]
+
     def outputs(self) -> dict:
         """The outputs of the last step the kernel took (ImpactSystem.outputs' names)."""
         o = self._out
