@@ -1,14 +1,15 @@
 """Benchmark: instruction counts (valgrind's callgrind) of the measured runs, for changes of a few per
 cent that this VM's wall times cannot resolve (its speed swings 1.5x within minutes).
 
-    python benchmarks/bench_instructions.py [--cases core,fmu,floor,drop] [--cold]
+    python benchmarks/bench_instructions.py [--cases library,core,fmu,floor,drop] [--cold]
 
 Each case runs once to warm up (imports, the model, the FMU extracted), then once more with
 callgrind counting only inside that run (its client requests around the call: a 3-line C helper
 compiled here with the system's valgrind headers).  OPENBLAS_NUM_THREADS=1, so the count is
 deterministic to about 0.1 %.  ``--cold`` clears droopstop.shared before the counted run.
 
-* core: the 15 s H-46 engagement through BladeCoSim (bench_engage.core, swap_on);
+* library: the 15 s H-46 engagement through RotorRun.history (bench_engage.library, swap_on);
+* core: the same through BladeCoSim (bench_engage.core);
 * fmu: the same through FMPy (bench_engage's FMU run);
 * floor: the no-physics floor twin through FMPy;
 * drop: the library's 1 s 9.7 deg drop of the model blade, swap_on/4.
@@ -32,7 +33,7 @@ HELPER = """#include <valgrind/callgrind.h>
 void cg_start(void) { CALLGRIND_ZERO_STATS; CALLGRIND_START_INSTRUMENTATION; }
 void cg_stop(void) { CALLGRIND_STOP_INSTRUMENTATION; CALLGRIND_DUMP_STATS; }
 """
-CASES = ("core", "fmu", "floor", "drop")
+CASES = ("library", "core", "fmu", "floor", "drop")
 
 
 def _child(case: str, cold: bool, helper: str) -> None:
@@ -56,11 +57,11 @@ def _child(case: str, cold: bool, helper: str) -> None:
         def run():
             return simulate_drop(model.blade, 9.7 * DEG, "swap_on", 4, "modal", t_end=1.0, output_dt=1e-3, model=model)
 
-    elif case == "core":
+    elif case in ("library", "core"):
         import bench_engage as B
 
         def run():
-            return B.core("swap_on")
+            return B.library("swap_on") if case == "library" else B.core("swap_on")
 
     else:
         import bench_engage as B
