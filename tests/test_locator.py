@@ -237,3 +237,24 @@ def test_drops_in_two_threads_are_the_drops_run_alone(engine, model):
         together = list(pool.map(lambda c: _drop(model, *c), cases))
     for a, b in zip(together, alone):
         _assert_same(a, b, bits=True)
+
+
+@pytest.mark.parametrize("flag", ["numpy_sums", "einsum_order"])
+def test_where_a_numpy_order_is_not_reproduced_those_parts_run_the_reference(engine, model, flag):
+    """Locator checks at load that step.c sums as numpy does (ndarray.sum of a block's losses; the
+    einsum of a coupled phase's); where one does not hold, the parts that need it run the numpy
+    reference, and the drop is still the reference's."""
+    engine("compiled")
+    loc = K.locator()
+    setattr(loc, flag, False)
+    loc._phases.clear()  # (the phase structs carry einsum_order)
+    calls = []
+    original = K.Locator.blocks
+    K.Locator.blocks = lambda self, *a: calls.append(1) or original(self, *a)
+    try:
+        fast = _drop(model, "swap_off", 6, 9.7)
+    finally:
+        K.Locator.blocks = original
+    assert calls
+    engine("reference")
+    _assert_same(fast, _drop(model, "swap_off", 6, 9.7), bits=True)

@@ -156,6 +156,11 @@ def _open(path: Path):
     lib.ds_block.argtypes += [ctypes.c_void_p] * 6
     lib.ds_quad_forms.restype = None
     lib.ds_quad_forms.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p]
+    lib.ds_blocks.restype = ctypes.c_int
+    lib.ds_blocks.argtypes = [ctypes.c_void_p, ctypes.c_double] + [ctypes.c_int] * 3 + [ctypes.c_void_p] * 4
+    lib.ds_blocks.argtypes += [ctypes.c_int] + [ctypes.c_void_p] * 4 + [ctypes.c_int] + [ctypes.c_void_p] * 6
+    lib.ds_numpy_sum.restype = ctypes.c_double
+    lib.ds_numpy_sum.argtypes = [ctypes.c_void_p, ctypes.c_int]
     lib.ds_dot.restype = ctypes.c_double
     lib.ds_dot.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     return lib
@@ -778,9 +783,11 @@ class Locator:
     def __init__(self, lib):
         self._call = lib.ds_first_event
         self._block = lib.ds_block
+        self._blocks = lib.ds_blocks
         self._fns = [_scipy_function(m, n) for m, n in _SIGNATURES]
         self.numpy_bits = self._reproduces_numpy(lib)
         self.einsum_order = self._sums_as_einsum(lib)
+        self.numpy_sums = self._sums_as_numpy(lib)
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
 
     def _reproduces_numpy(self, lib) -> bool:
@@ -811,6 +818,19 @@ class Locator:
                 if not np.array_equal(out, np.einsum("ki,ij,kj->k", v, C, v)):
                     LOG.info("numpy's einsum sums in another order here: coupled blocks take the reference path")
                     return False
+        return True
+
+    @staticmethod
+    def _sums_as_numpy(lib) -> bool:
+        """Whether step.c's numpy_sum gives ndarray.sum's value for 1 to 128 terms here (numpy's
+        pairwise summation; the reference's books of a block).  When not, the runs of blocks take
+        the reference path (blocks one by one)."""
+        rng = np.random.default_rng(15)
+        for k in range(1, 129):
+            a = rng.standard_normal(k) * 10.0 ** rng.uniform(-3, 3, k)
+            if lib.ds_numpy_sum(a.ctypes.data, k) != float(a.sum()):
+                LOG.info("numpy sums in another order here: runs of blocks take the reference path")
+                return False
         return True
 
     def _phase(self, ph):
@@ -918,6 +938,55 @@ class Locator:
             a_lo, a_Z, a_sd, a_work,
         )  # fmt: skip
         return None if j < 0 else (Z, j, sd[:j])
+
+
+    def blocks(self, solver, ph, h: float, k: int, total: int, block: int, marks, P, S, Q, B, g):
+        """NewmarkSolver.advance_through's run of event-free blocks from step k of ``total`` (ds_blocks:
+        the reference's _block one after another, compiled): (steps taken, snapshots as rows of x,
+        v, dissipated, external work), the solver's state, books and step count updated; None (the
+        reference runs its blocks) where ds_blocks declines.  ``marks``: the run's output steps
+        after k (ascending ints)."""
+        if not self.numpy_sums or block > 128:
+            return None
+        addr = self._phase(ph)
+        z0 = solver.z
+        if addr is None or not all(_rows(a) for a in (P, S, Q, g, z0) if a is not None):
+            return None
+        b_f = B is not None and not _rows(B)
+        if b_f and not (B.flags.f_contiguous and B.dtype == np.float64):
+            return None
+        n = ph.n
+        bufs = solver.__dict__.setdefault("_block_buffers", {})
+        got = bufs.get(("run", block, n))
+        if got is None:
+            arrays = (
+                np.empty((block, 3 * n)), np.empty(block), np.empty(4 * block * n + 4 * n + 2 * block + 32),
+                np.empty(64), np.empty(3 * n), np.empty(2),
+            )  # fmt: skip
+            got = bufs[("run", block, n)] = (arrays, [_addr(a) for a in arrays])
+        (Z, sd, _, lo, z, books), (a_Z, a_sd, a_work, a_lo, a_z, a_books) = got
+        if len(ph.events) > len(lo):
+            return None
+        for e, ev in enumerate(ph.events):
+            lo[e] = solver._event_load(ev, solver.t)
+        z[:] = z0
+        books[0], books[1] = solver.dissipated, solver.external_work
+        marks = np.asarray(marks, np.intc)
+        snaps = np.empty((max(1, len(marks)), 2 * n + 2))
+        n_snaps = ctypes.c_int(0)
+        done = self._blocks(
+            addr, h, k, total, block, _addr(P), _addr(S), None if Q is None else _addr(Q),
+            None if B is None else B.ctypes.data, int(b_f), None if g is None else _addr(g), a_z, a_lo,
+            _addr(marks) if len(marks) else None, len(marks), a_books, _addr(snaps), ctypes.addressof(n_snaps),
+            a_Z, a_sd, a_work,
+        )  # fmt: skip
+        if done < 0:
+            return None
+        solver.dissipated, solver.external_work = float(books[0]), float(books[1])
+        if done:
+            solver.z = z.copy()
+            solver.n_steps += done
+        return done, snaps[: n_snaps.value]
 
 
 def _rows(a) -> bool:

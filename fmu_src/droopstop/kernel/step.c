@@ -717,3 +717,82 @@ int ds_block(const ds_phase *ph, double h, int m, const double *P, const double 
     for (int k = 0; k < j; k++) sd[k] = h * sd[k];
     return j;
 }
+
+/* numpy's sum of n <= 128 doubles (its pairwise summation's base case: eight accumulators over
+ * blocks of eight, then the rest in order; ndarray.sum of a contiguous array) */
+static double numpy_sum(const double *a, int n)
+{
+    if (n < 8) {
+        double res = 0.0;
+        for (int i = 0; i < n; i++) res += a[i];
+        return res;
+    }
+    double r[8];
+    for (int q = 0; q < 8; q++) r[q] = a[q];
+    int i = 8;
+    for (; i < n - (n % 8); i += 8)
+        for (int q = 0; q < 8; q++) r[q] += a[i + q];
+    double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    for (; i < n; i++) res += a[i];
+    return res;
+}
+
+double ds_numpy_sum(const double *a, int n) { return n <= 128 ? numpy_sum(a, n) : NAN; }
+
+/* NewmarkSolver.advance_through's run of event-free blocks, each NewmarkSolver._block (ds_block's
+ * arithmetic), from step k0 of a run of `total` steps of size h, until a block stops before a step
+ * that may hold an event, one step is left (the reference takes it singly) or the run ends.
+ *   marks (n_marks): the run's output steps after k0, ascending; at each one inside a block the
+ *   state is kept as the reference keeps it: x, v, the dissipation (the books' value before the
+ *   block plus numpy's cumsum of its steps' losses) and the external work after the block, 2n + 2
+ *   doubles per snapshot in snaps.  books (2): the dissipation and the external work, updated as
+ *   the reference does (+ numpy's sum of a block's losses; + g . (x_j - x_0)).  z (3n): the state,
+ *   updated.  block: the reference's BLOCK; Z, sd, work as ds_block's for m = block.
+ * Returns the steps taken (k - k0; n_snaps written), or -1 when ds_block declines (nothing kept). */
+int ds_blocks(const ds_phase *ph, double h, int k0, int total, int block, const double *P, const double *S,
+              const double *Q, const double *B, int B_f, const double *g, double *z, const double *lo,
+              const int *marks, int n_marks, double *books, double *snaps, int *n_snaps, double *Z, double *sd,
+              double *work)
+{
+    const int n = ph->n, s = 3 * n;
+    double diss = books[0], ext = books[1];
+    double *dx = aligned(work + 4L * block * n + 3 * n + 2 * block + 16); /* numpy's x_j - x_0 */
+    int k = k0, mi = 0, ns = 0;
+    while (mi < n_marks && marks[mi] <= k) mi++;
+    while (k < total) {
+        int m = total - k < block ? total - k : block;
+        if (m <= 1) break;
+        int j = ds_block(ph, h, m, P, S, Q, B, B_f, g, z, lo, Z, sd, work);
+        if (j < 0) {
+            if (k == k0) return -1;
+            break;
+        }
+        if (j == 0) break;
+        double ext_after = ext;
+        if (g) {
+            for (int i = 0; i < n; i++) dx[i] = Z[(long)(j - 1) * s + i] - z[i];
+            ext_after = ext + dot1(ph, g, dx, n);
+        }
+        double c = 0.0;
+        for (int i = 1; i <= j; i++) {
+            c = i == 1 ? sd[0] : c + sd[i - 1]; /* numpy's cumsum */
+            if (mi < n_marks && marks[mi] == k + i) {
+                double *out = snaps + (long)ns * (2 * n + 2);
+                memcpy(out, Z + (long)(i - 1) * s, sizeof(double) * 2 * n);
+                out[2 * n] = diss + c;
+                out[2 * n + 1] = ext_after;
+                ns++;
+                mi++;
+            }
+        }
+        diss = diss + numpy_sum(sd, j);
+        ext = ext_after;
+        memcpy(z, Z + (long)(j - 1) * s, sizeof(double) * s);
+        k += j;
+        if (j < m) break;
+    }
+    books[0] = diss;
+    books[1] = ext;
+    *n_snaps = ns;
+    return k - k0;
+}

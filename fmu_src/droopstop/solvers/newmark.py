@@ -462,6 +462,25 @@ class NewmarkSolver(ImpactSolver):
         self.n_steps += j
         return j
 
+    def _run_blocks(self, h: float, k: int, total: int, marks):
+        """advance_through's blocks from step k of a run of ``total`` steps of size h [s], one after
+        another, compiled (droopstop.kernel.Locator.blocks: each is _block's arithmetic, and the
+        books and snapshots at the output steps ``marks`` as _block keeps them): (steps taken,
+        snapshot rows [x, v, dissipated, external work]); None where it does not serve (the blocks
+        then run one by one here)."""
+        loc = locator()
+        if loc is None:
+            return None
+        ph = self.system.phases[self.contact]
+        mmax = min(BLOCK, total - k)
+        P, S = self._powers(self.contact, h, mmax)
+        g = self._held(ph)
+        B = Q = None
+        if g is not None:
+            _, B, _ = self._operator(self.contact, h)
+            Q = self._sums(self.contact, h, mmax)
+        return loc.blocks(self, ph, h, k, total, BLOCK, marks, P, S, Q, B, g)
+
     def _scan(self, ph, h, m, P, S, Q, B, g):
         """The reference of _block's arithmetic (droopstop.kernel.Locator.block compiles it): the
         states after steps 1..m (m, 3n), the steps j before the first that may hold an event, and
@@ -535,20 +554,39 @@ class NewmarkSolver(ImpactSolver):
             m_idx = 0  # next mark
             while k < total:
                 m = min(BLOCK, total - k)
-                hi = bisect.bisect_right(marks, k + m, lo=m_idx)
-                keep = [mk - k for mk in marks[m_idx:hi]] if record else None
-                self._kept = []
-                done = self._block(h, m, keep) if m > 1 else 0
-                for _idx, x, v, diss in self._kept:
-                    self.t = times[i + m_idx]
-                    snaps.append(self._snap(x, v, diss, self.impact_loss, self.external_work))
-                    m_idx += 1
-                if not record:
-                    m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
-                k += done
-                self.t = t_anchor + k * h
-                if k >= total:
-                    break
+                run = self._run_blocks(h, k, total, marks[m_idx:] if record else []) if m > 1 else None
+                if run is not None:
+                    # the blocks up to the next step that may hold an event, compiled (Locator.blocks)
+                    done, kept = run
+                    nn = self.system.phases[self.contact].n
+                    for row in kept:
+                        self.t = times[i + m_idx]
+                        x, v = row[:nn].copy(), row[nn : 2 * nn].copy()
+                        snaps.append(self._snap(x, v, float(row[-2]), self.impact_loss, float(row[-1])))
+                        m_idx += 1
+                    if not record:
+                        m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
+                    k += done
+                    self.t = t_anchor + k * h
+                    if k >= total:
+                        break
+                    m = 0  # the next step singly (it may hold an event, or it is the last one)
+                    done = -1
+                else:
+                    hi = bisect.bisect_right(marks, k + m, lo=m_idx)
+                    keep = [mk - k for mk in marks[m_idx:hi]] if record else None
+                    self._kept = []
+                    done = self._block(h, m, keep) if m > 1 else 0
+                    for _idx, x, v, diss in self._kept:
+                        self.t = times[i + m_idx]
+                        snaps.append(self._snap(x, v, diss, self.impact_loss, self.external_work))
+                        m_idx += 1
+                    if not record:
+                        m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
+                    k += done
+                    self.t = t_anchor + k * h
+                    if k >= total:
+                        break
                 if done == m:
                     continue  # an event-free block: the next one scans on from its end
                 # the next step may hold an event: take it singly
