@@ -909,9 +909,9 @@ class Locator:
         return ph.events[k], float(work[3 * n]), work[: 3 * n], None
 
 
-    def block(self, solver, ph, h: float, m: int, P, S, Q, B, g):
-        """NewmarkSolver._scan of up to m steps (its arithmetic, compiled: ds_block): (Z (m, 3n), j, the
-        damping loss of steps 1..j (j,)), or None (the reference scans) where ds_block declines."""
+    def _block_operands(self, solver, ph, P, S, Q, B, g):
+        """(phase struct, whether B is stored by columns, z0) for ds_block/ds_blocks, or None where
+        they cannot take these operands (a layout step.c does not read)."""
         addr = self._phase(ph)
         z0 = solver.z
         if addr is None or not all(_rows(a) for a in (P, S, Q, g, z0) if a is not None):
@@ -919,19 +919,40 @@ class Locator:
         b_f = B is not None and not _rows(B)
         if b_f and not (B.flags.f_contiguous and B.dtype == np.float64):
             return None
-        n = ph.n
-        # the outputs and the scratch: the solver's own buffers for this size (the caller copies
-        # out of Z and sums sd before the next block; a solver steps in one thread at a time)
+        return addr, b_f, z0
+
+    @staticmethod
+    def _buffers(solver, ph, key, make):
+        """The solver's own reusable arrays ``make()`` for ``key`` (the callers copy out of them before
+        the next call; a solver steps in one thread at a time), with the events' loads load_row . F
+        written into the last of them: (arrays, their addresses)."""
         bufs = solver.__dict__.setdefault("_block_buffers", {})
-        got = bufs.get((m, n))
+        got = bufs.get(key)
         if got is None:
-            arrays = (np.empty((m, 3 * n)), np.empty(m), np.empty(4 * m * n + 3 * n + 2 * m + 16), np.empty(64))
-            got = bufs[(m, n)] = (arrays, [a.ctypes.data for a in arrays])
-        (Z, sd, _, lo), (a_Z, a_sd, a_work, a_lo) = got
+            arrays = (*make(), np.empty(max(8, len(ph.events))))
+            got = bufs[key] = (arrays, [_addr(a) for a in arrays])
+        arrays, addrs = got
+        lo = arrays[-1]
         if len(ph.events) > len(lo):
-            return None
+            arrays = (*arrays[:-1], np.empty(len(ph.events)))
+            got = bufs[key] = (arrays, [*addrs[:-1], _addr(arrays[-1])])
+            lo = arrays[-1]
         for e, ev in enumerate(ph.events):
             lo[e] = solver._event_load(ev, solver.t)
+        return got
+
+    def block(self, solver, ph, h: float, m: int, P, S, Q, B, g):
+        """NewmarkSolver._scan of up to m steps (its arithmetic, compiled: ds_block): (Z (m, 3n), j, the
+        damping loss of steps 1..j (j,)), or None (the reference scans) where ds_block declines."""
+        got = self._block_operands(solver, ph, P, S, Q, B, g)
+        if got is None:
+            return None
+        addr, b_f, z0 = got
+        n = ph.n
+        arrays, (a_Z, a_sd, a_work, a_lo) = self._buffers(
+            solver, ph, (m, n), lambda: (np.empty((m, 3 * n)), np.empty(m), np.empty(4 * m * n + 3 * n + 2 * m + 16))
+        )
+        Z, sd = arrays[:2]
         j = self._block(
             addr, h, m, _addr(P), _addr(S), None if Q is None else _addr(Q),
             None if B is None else B.ctypes.data, int(b_f), None if g is None else _addr(g), _addr(z0),
@@ -948,27 +969,17 @@ class Locator:
         after k (ascending ints)."""
         if not self.numpy_sums or block > 128:
             return None
-        addr = self._phase(ph)
-        z0 = solver.z
-        if addr is None or not all(_rows(a) for a in (P, S, Q, g, z0) if a is not None):
-            return None
-        b_f = B is not None and not _rows(B)
-        if b_f and not (B.flags.f_contiguous and B.dtype == np.float64):
-            return None
-        n = ph.n
-        bufs = solver.__dict__.setdefault("_block_buffers", {})
-        got = bufs.get(("run", block, n))
+        got = self._block_operands(solver, ph, P, S, Q, B, g)
         if got is None:
-            arrays = (
-                np.empty((block, 3 * n)), np.empty(block), np.empty(4 * block * n + 4 * n + 2 * block + 32),
-                np.empty(64), np.empty(3 * n), np.empty(2),
-            )  # fmt: skip
-            got = bufs[("run", block, n)] = (arrays, [_addr(a) for a in arrays])
-        (Z, sd, _, lo, z, books), (a_Z, a_sd, a_work, a_lo, a_z, a_books) = got
-        if len(ph.events) > len(lo):
             return None
-        for e, ev in enumerate(ph.events):
-            lo[e] = solver._event_load(ev, solver.t)
+        addr, b_f, z0 = got
+        n = ph.n
+        arrays, (a_Z, a_sd, a_work, a_z, a_books, a_lo) = self._buffers(
+            solver, ph, ("run", block, n),
+            lambda: (np.empty((block, 3 * n)), np.empty(block), np.empty(4 * block * n + 4 * n + 2 * block + 32),
+                     np.empty(3 * n), np.empty(2)),
+        )  # fmt: skip
+        z, books = arrays[3:5]
         z[:] = z0
         books[0], books[1] = solver.dissipated, solver.external_work
         marks = np.asarray(marks, np.intc)

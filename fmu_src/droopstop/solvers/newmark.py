@@ -556,7 +556,8 @@ class NewmarkSolver(ImpactSolver):
                 m = min(BLOCK, total - k)
                 run = self._run_blocks(h, k, total, marks[m_idx:] if record else []) if m > 1 else None
                 if run is not None:
-                    # the blocks up to the next step that may hold an event, compiled (Locator.blocks)
+                    # the blocks up to the next step that may hold an event (or up to the last step,
+                    # which the reference takes singly), compiled (Locator.blocks)
                     done, kept = run
                     nn = self.system.phases[self.contact].n
                     for row in kept:
@@ -564,14 +565,6 @@ class NewmarkSolver(ImpactSolver):
                         x, v = row[:nn].copy(), row[nn : 2 * nn].copy()
                         snaps.append(self._snap(x, v, float(row[-2]), self.impact_loss, float(row[-1])))
                         m_idx += 1
-                    if not record:
-                        m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
-                    k += done
-                    self.t = t_anchor + k * h
-                    if k >= total:
-                        break
-                    m = 0  # the next step singly (it may hold an event, or it is the last one)
-                    done = -1
                 else:
                     hi = bisect.bisect_right(marks, k + m, lo=m_idx)
                     keep = [mk - k for mk in marks[m_idx:hi]] if record else None
@@ -581,13 +574,13 @@ class NewmarkSolver(ImpactSolver):
                         self.t = times[i + m_idx]
                         snaps.append(self._snap(x, v, diss, self.impact_loss, self.external_work))
                         m_idx += 1
-                    if not record:
-                        m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
-                    k += done
-                    self.t = t_anchor + k * h
-                    if k >= total:
-                        break
-                if done == m:
+                if not record:
+                    m_idx = bisect.bisect_right(marks, k + done, lo=m_idx)
+                k += done
+                self.t = t_anchor + k * h
+                if k >= total:
+                    break
+                if run is None and done == m:
                     continue  # an event-free block: the next one scans on from its end
                 # the next step may hold an event: take it singly
                 before = len(self.events)
