@@ -161,6 +161,8 @@ def _open(path: Path):
     lib.ds_blocks.argtypes += [ctypes.c_int] + [ctypes.c_void_p] * 4 + [ctypes.c_int] + [ctypes.c_void_p] * 6
     lib.ds_numpy_sum.restype = ctypes.c_double
     lib.ds_numpy_sum.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    lib.ds_gemv.restype = None
+    lib.ds_gemv.argtypes = [ctypes.c_void_p] * 2 + [ctypes.c_int] * 4 + [ctypes.c_void_p] * 2
     lib.ds_dot.restype = ctypes.c_double
     lib.ds_dot.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     return lib
@@ -791,17 +793,33 @@ class Locator:
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
 
     def _reproduces_numpy(self, lib) -> bool:
-        """Whether scipy's ddot reproduces numpy's "@" here, bit for bit, on fixed vectors of 1 to 40
-        terms (it does wherever this was measured: the same OpenBLAS kernels).  When it does not,
-        the located events agree with the reference to round-off only (logged once)."""
+        """Whether scipy's ddot and dgemv reproduce numpy's "@" here, bit for bit, on fixed vectors of
+        1 to 40 terms and matrices of up to 64 x 49 stored by rows and by columns (they do wherever
+        this was measured: the same OpenBLAS kernels).  When they do not, the located events and the
+        blocks agree with the reference to round-off only (logged once; the tests then check that)."""
         st = _LocPhase()
-        st.ddot = self._fns[3]
+        st.ddot, st.dgemv = self._fns[3], self._fns[4]
         rng = np.random.default_rng(15)
         pairs = [(rng.standard_normal(k), rng.standard_normal(k)) for k in range(1, 41) for _ in range(4)]
         at = ctypes.addressof(st)
         same = all(lib.ds_dot(at, a.ctypes.data, b.ctypes.data, len(a)) == float(a @ b) for a, b in pairs)
+        # and gemv, for matrices stored by rows and by columns, at both 16-byte alignments of x
+        for rows, cols in ((1, 1), (1, 3), (1, 8), (2, 1), (3, 4), (4, 4), (7, 7), (12, 4), (21, 7), (26, 12),
+                           (64, 24), (49, 49)):  # fmt: skip
+            if not same:
+                break
+            for fortran in (0, 1):
+                A = rng.standard_normal((rows, cols))
+                A = np.asfortranarray(A) if fortran else A
+                buf = rng.standard_normal(cols + 1)
+                for x in (buf[:cols], buf[1:]):
+                    y = np.empty(rows)
+                    lda = rows if fortran else cols
+                    lib.ds_gemv(at, _addr(A) if not fortran else A.ctypes.data, fortran, rows, cols, lda, x.ctypes.data,
+                                y.ctypes.data)  # fmt: skip
+                    same = same and np.array_equal(y, A @ x)
         if not same:
-            LOG.info("scipy's ddot does not reproduce numpy's here: events located to round-off, not bit for bit")
+            LOG.info("scipy's BLAS does not reproduce numpy's here: events located to round-off, not bit for bit")
         return same
 
     @staticmethod

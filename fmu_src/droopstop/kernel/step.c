@@ -649,6 +649,10 @@ static void matvec_rows(const ds_phase *ph, const double *A, int fortran, int ro
     int r = rows, c = cols, ld = lda, one = 1;
     double alpha = 1.0, beta = 0.0;
     char trans = fortran ? 'N' : 'T';
+    if (rows == 1) { /* numpy's matmul takes one row times a vector as a dot product */
+        y[0] = dot1(ph, A, x, cols);
+        return;
+    }
     if (fortran)
         ph->dgemv(&trans, &r, &c, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
     else
@@ -795,4 +799,10 @@ int ds_blocks(const ds_phase *ph, double h, int k0, int total, int block, const 
     books[1] = ext;
     *n_snaps = ns;
     return k - k0;
+}
+
+/* y = A x as the location and the blocks compute it (for the check that it is numpy's A @ x) */
+void ds_gemv(const ds_phase *ph, const double *A, int fortran, int rows, int cols, int lda, const double *x, double *y)
+{
+    matvec_rows(ph, A, fortran, rows, cols, lda, x, y);
 }
