@@ -433,15 +433,9 @@ class NewmarkSolver(ImpactSolver):
         ``keep`` (optional list of step indices 1..m) collects snapshots after those steps as
         (index, x, v, dissipated) tuples in ``self._kept``.
         """
-        ph = self.system.phases[self.contact]
+        ph, P, S, Q, B, g = self._block_operands(h, m)
         n = ph.n
-        P, S = self._powers(self.contact, h, m)
         z0 = self.z
-        g = self._held(ph)
-        B = Q = None
-        if g is not None:
-            _, B, _ = self._operator(self.contact, h)
-            Q = self._sums(self.contact, h, m)
         loc = locator()
         got = None if loc is None else loc.block(self, ph, h, m, P, S, Q, B, g)
         if got is None:
@@ -471,15 +465,21 @@ class NewmarkSolver(ImpactSolver):
         loc = locator()
         if loc is None:
             return None
+        ph, P, S, Q, B, g = self._block_operands(h, min(BLOCK, total - k))
+        return loc.blocks(self, ph, h, k, total, BLOCK, marks, P, S, Q, B, g)
+
+    def _block_operands(self, h: float, m: int):
+        """(phase, P, S, Q, B, g) of blocks of up to m steps of size h [s] in the current status:
+        the powers and particular parts (_powers), and with a held load g its sums Q (_sums) and
+        the operator's B; Q, B, g None without one."""
         ph = self.system.phases[self.contact]
-        mmax = min(BLOCK, total - k)
-        P, S = self._powers(self.contact, h, mmax)
+        P, S = self._powers(self.contact, h, m)
         g = self._held(ph)
         B = Q = None
         if g is not None:
             _, B, _ = self._operator(self.contact, h)
-            Q = self._sums(self.contact, h, mmax)
-        return loc.blocks(self, ph, h, k, total, BLOCK, marks, P, S, Q, B, g)
+            Q = self._sums(self.contact, h, m)
+        return ph, P, S, Q, B, g
 
     def _scan(self, ph, h, m, P, S, Q, B, g):
         """The reference of _block's arithmetic (droopstop.kernel.Locator.block compiles it): the
@@ -623,12 +623,16 @@ class NewmarkSolver(ImpactSolver):
             k = 0
             while k < n_full:
                 m = min(BLOCK, n_full - k)
-                done = self._block(h, m) if m > 1 else 0
+                run = self._run_blocks(h, k, n_full, []) if m > 1 else None
+                if run is not None:
+                    done = run[0]  # the blocks up to a step that may hold an event, compiled
+                else:
+                    done = self._block(h, m) if m > 1 else 0
                 k += done
                 self.t = t0 + k * h
                 if k >= n_full:
                     break
-                if done == m:
+                if run is None and done == m:
                     continue  # an event-free block: the next one scans on from its end
                 before = len(self.events)
                 ok, msg = self.step(h)
