@@ -236,6 +236,10 @@ def _pack(arrays: dict):
     return buf, addr
 
 
+class _Declined(Exception):
+    """The kernel's steps in the rest of an interval failed (KernelStep._rest rolls it back)."""
+
+
 #: what building a plan or applying a configuration may raise: the step is declined and the
 #: reference path, which catches these, reports them as a failed step
 _FAILURES = (ValueError, FloatingPointError, ArithmeticError, np.linalg.LinAlgError)
@@ -267,7 +271,6 @@ class KernelStep:
         self.n_events = 0  # of the steps taken, those with a possible event inside (see _rest)
         self._last_plan = (None, 0.0, False, 0, None)  # (phase, h, has_load, m or 0, plan)
         self._work, self._work_addr, self._work_len = None, 0, 0  # ds_step's scratch, this unit's own
-        self._last_full = False
         from ..solvers import newmark  # (newmark imports this module)
 
         # the reference's block lengths: a stacked operator of at most BLOCK steps, a communication
@@ -557,11 +560,11 @@ class KernelStep:
     def _rest(self, t0, t_end, n0, h, k, region, z1_addr, size, has_load, omega) -> bool:
         """The rest of an interval of n0 steps of size h [s] from t0 to t_end [s] after its first k
         steps (written by ds_step into ``region``), where step k + 1 may hold an event: the
-        reference's own plan (NewmarkSolver.advance_through, then _finish after an event), its
-        single steps (NewmarkSolver.step: the event located and the switch made) wherever a step may
-        hold one, the kernel's steps (ds_step with the interval's held load) in between.  False,
-        with the state as before the interval, when anything fails: the reference then takes the
-        whole interval and meets the same."""
+        reference's own plan of it (NewmarkSolver.advance_through, and _finish after an event),
+        whose single steps locate the events and make the switches, with the kernel's steps
+        (ds_step with the interval's held load) as its event-free blocks.  False, with the state as
+        before the interval, when anything fails: the reference then takes the whole interval and
+        meets the same."""
         solver, run = self.solver, self.run
         cp = solver.checkpoint()
         self._commit(region, z1_addr, size, k, has_load)
@@ -569,84 +572,33 @@ class KernelStep:
         solver.t = t0 + k * h
         if solver.work_limit is not None:  # as advance_to bounds one call
             solver._work_end = solver._work() + solver.work_limit + solver.work_limit // 2
+
+        def kernel_steps(hh: float, m: int) -> int:
+            j = self._segment(m, hh, has_load)
+            if j < 0:
+                raise _Declined
+            return j
+
+        solver.block_runner = kernel_steps
         try:
             with single():
-                ok = self._rest_steps(t0, t_end, n0, h, k, has_load)
-        except _FAILURES:
+                ok = solver.advance_through([t_end], record=False)[1]
+        except (*_FAILURES, _Declined):
             ok = False
         finally:
             solver._work_end = None
+            solver.block_runner = None
         if not ok or solver.status_flag != RUNNING:
             solver.rollback(cp)
             self.n_reference += 1
             solver.event_expected = True
             return False
-        self._z_out = solver.z if self._last_full else None
+        self._z_out = None  # (the outputs of the last point: the reference's, from the state)
         solver.t = t_end
         run.psi += omega * (t_end - t0)
         self.n_steps += 1
         self.n_events += 1
         return True
-
-    def _rest_steps(self, t0, t_end, n0, h, k, has_load) -> bool:
-        solver = self.solver
-        self._last_full = False
-        # on the interval's grid t0 + k h until an event (NewmarkSolver.advance_through)
-        while True:
-            before = len(solver.events)
-            if not solver.step(h)[0]:
-                return False
-            if len(solver.events) != before:
-                break
-            k += 1
-            solver.t = t0 + k * h
-            if k == n0:
-                return True
-            if n0 - k > 1:  # (one step left: the reference takes it singly)
-                j = self._segment(n0 - k, h, has_load)
-                if j < 0:
-                    return False
-                k += j
-                solver.t = t0 + k * h
-                if k == n0:
-                    return True
-        # from the event to t_end: NewmarkSolver._finish
-        T = t_end
-        while solver.t < T and solver.status_flag == RUNNING:
-            self._last_full = False
-            rem = T - solver.t
-            n_full = int(math.floor(rem / h * (1.0 + 1e-12)))
-            if n_full >= 1 and rem - n_full * h <= 1e-9 * h:
-                n_full -= 1  # the remainder is round-off: let the last step land on T
-            t1, kk, replan = solver.t, 0, False
-            while kk < n_full:
-                j = self._segment(n_full - kk, h, has_load) if n_full - kk > 1 else 0
-                if j < 0:
-                    return False
-                kk += j
-                solver.t = t1 + kk * h
-                if kk >= n_full:
-                    break
-                before = len(solver.events)
-                self._last_full = False
-                if not solver.step(h)[0]:
-                    return False
-                if len(solver.events) != before:
-                    replan = True
-                    break
-                kk += 1
-                solver.t = t1 + kk * h
-            else:
-                self._last_full = False
-                before = len(solver.events)
-                if not solver.step(T - solver.t)[0]:
-                    return False
-                if len(solver.events) == before:
-                    solver.t = T
-                continue
-            if replan:
-                continue
-        return solver.status_flag == RUNNING
 
     def _segment(self, m: int, h: float, has_load: bool) -> int:
         """Up to m kernel steps of size h from the solver's state with the held load it has (the
@@ -670,7 +622,6 @@ class KernelStep:
         if j < 0:
             return -1
         self._commit(region, z1_addr, size, j, has_load)
-        self._last_full = j == m
         if solver._over_work_limit():
             return -1
         return j

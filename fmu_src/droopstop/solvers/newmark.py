@@ -123,6 +123,10 @@ class NewmarkSolver(ImpactSolver):
     #: event may be inside: the one-product attempt (_fast_block) would only build the interval's
     #: stacked operator to find the same; the caller clears it after the interval
     event_expected = False
+    #: set by the compiled step for the rest of an interval after an event (droopstop.kernel's
+    #: KernelStep._rest): block_runner(h, m) takes up to m event-free steps of size h [s] its own way
+    #: and returns how many it took; advance_through and _finish then use it for their blocks
+    block_runner = None
 
     #: Costs of the work units (measured on this project's 2-core machine while it ran other jobs,
     #: benchmarks/bench_limits.py; idle it is 2-8x faster): an internal step costs about
@@ -461,7 +465,10 @@ class NewmarkSolver(ImpactSolver):
         another, compiled (droopstop.kernel.Locator.blocks: each is _block's arithmetic, and the
         books and snapshots at the output steps ``marks`` as _block keeps them): (steps taken,
         snapshot rows [x, v, dissipated, external work]); None where it does not serve (the blocks
-        then run one by one here)."""
+        then run one by one here).  A :attr:`block_runner` takes them instead, when one is set and
+        no snapshot is wanted."""
+        if self.block_runner is not None and not len(marks):
+            return self.block_runner(h, total - k), []
         loc = locator()
         if loc is None:
             return None
