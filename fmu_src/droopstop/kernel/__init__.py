@@ -204,20 +204,21 @@ def status() -> str:
     return _STATE["why"]
 
 
-def _ptr(a):
-    return None if a is None else a.__array_interface__["data"][0]
-
-
 _CHAR = ctypes.c_char
 
 
 def _addr(a) -> int:
-    """The data address of a contiguous array: through its buffer (0.3 us), which is a third of what
-    numpy's ``a.ctypes.data`` costs (it makes a helper object each time; a block asks for five)."""
+    """The data address of an array: through its buffer (0.3 us), which is a third of what numpy's
+    ``a.ctypes.data`` costs (it makes a helper object each time; a block asks for five)."""
     try:
         return ctypes.addressof(_CHAR.from_buffer(a))
-    except (TypeError, ValueError, BufferError):  # read-only, empty or not contiguous
+    except (TypeError, ValueError, BufferError):  # read-only, empty, or not stored by rows
         return a.ctypes.data
+
+
+def _ptr(a):
+    """:func:`_addr`, or None (a NULL pointer) for None."""
+    return None if a is None else _addr(a)
 
 
 def _c(a, dtype=float):
@@ -629,7 +630,7 @@ class KernelStep:
     def _grow(self, need: int) -> int:
         """A scratch array of at least ``need`` doubles for ds_step; its address."""
         self._work = np.zeros(max(need, 2 * self._work_len))
-        self._work_addr, self._work_len = self._work.ctypes.data, len(self._work)
+        self._work_addr, self._work_len = _addr(self._work), len(self._work)
         return self._work_addr
 
     def _new_state(self, size: int):
@@ -638,7 +639,7 @@ class KernelStep:
         address has to be asked of numpy, which costs more than the step's arithmetic."""
         if self._slab is None or self._slab_used + size > len(self._slab):
             self._slab = np.empty(max(4096 * size, 1))
-            self._slab_addr = self._slab.ctypes.data
+            self._slab_addr = _addr(self._slab)
             self._slab_used = 0
         k = self._slab_used
         return self._slab[k : k + size], self._slab_addr + 8 * k
@@ -753,7 +754,7 @@ class Locator:
         rng = np.random.default_rng(15)
         pairs = [(rng.standard_normal(k), rng.standard_normal(k)) for k in range(1, 41) for _ in range(4)]
         at = ctypes.addressof(st)
-        same = all(lib.ds_dot(at, a.ctypes.data, b.ctypes.data, len(a)) == float(a @ b) for a, b in pairs)
+        same = all(lib.ds_dot(at, _addr(a), _addr(b), len(a)) == float(a @ b) for a, b in pairs)
         # and gemv, for matrices stored by rows and by columns, at both 16-byte alignments of x
         for rows, cols in ((1, 1), (1, 3), (1, 8), (2, 1), (3, 4), (4, 4), (7, 7), (12, 4), (21, 7), (26, 12),
                            (64, 24), (49, 49)):  # fmt: skip
@@ -766,8 +767,7 @@ class Locator:
                 for x in (buf[:cols], buf[1:]):
                     y = np.empty(rows)
                     lda = rows if fortran else cols
-                    lib.ds_gemv(at, _addr(A) if not fortran else A.ctypes.data, fortran, rows, cols, lda, x.ctypes.data,
-                                y.ctypes.data)  # fmt: skip
+                    lib.ds_gemv(at, _addr(A), fortran, rows, cols, lda, _addr(x), _addr(y))
                     same = same and np.array_equal(y, A @ x)
         if not same:
             LOG.info("scipy's BLAS does not reproduce numpy's here: events located to round-off, not bit for bit")
@@ -783,7 +783,7 @@ class Locator:
             for m in (1, 2, 3, 5, 26, 64):
                 v, C = rng.standard_normal((m, n)), rng.standard_normal((n, n))
                 out = np.empty(m)
-                lib.ds_quad_forms(v.ctypes.data, C.ctypes.data, m, n, out.ctypes.data)
+                lib.ds_quad_forms(_addr(v), _addr(C), m, n, _addr(out))
                 if not np.array_equal(out, np.einsum("ki,ij,kj->k", v, C, v)):
                     LOG.info("numpy's einsum sums in another order here: coupled blocks take the reference path")
                     return False
@@ -797,7 +797,7 @@ class Locator:
         rng = np.random.default_rng(15)
         for k in range(1, 129):
             a = rng.standard_normal(k) * 10.0 ** rng.uniform(-3, 3, k)
-            if lib.ds_numpy_sum(a.ctypes.data, k) != float(a.sum()):
+            if lib.ds_numpy_sum(_addr(a), k) != float(a.sum()):
                 LOG.info("numpy sums in another order here: runs of blocks take the reference path")
                 return False
         return True
@@ -867,7 +867,7 @@ class Locator:
         a_h, a_counts = a_work + 8 * 3 * n, a_ipiv + 4 * n
         with single():  # getrf/getrs: small matrices (droopstop.threads)
             k = self._call(
-                addr, _addr(z0), _addr(z1), h, None if g is None else _addr(g), _addr(lo),
+                addr, _addr(z0), _addr(z1), h, _ptr(g), _addr(lo),
                 a_work, a_h, a_work + 8 * (3 * n + 3), a_ipiv, a_counts,
             )  # fmt: skip
         solver.n_factorizations += int(ipiv[n])
@@ -923,8 +923,7 @@ class Locator:
         )
         Z, sd = arrays[:2]
         j = self._block(
-            addr, h, m, _addr(P), _addr(S), None if Q is None else _addr(Q),
-            None if B is None else B.ctypes.data, int(b_f), None if g is None else _addr(g), _addr(z0),
+            addr, h, m, _addr(P), _addr(S), _ptr(Q), _ptr(B), int(b_f), _ptr(g), _addr(z0),
             a_lo, a_Z, a_sd, a_work,
         )  # fmt: skip
         return None if j < 0 else (Z, j, sd[:j])
@@ -955,8 +954,7 @@ class Locator:
         snaps = np.empty((max(1, len(marks)), 2 * n + 2))
         n_snaps = ctypes.c_int(0)
         done = self._blocks(
-            addr, h, k, total, block, _addr(P), _addr(S), None if Q is None else _addr(Q),
-            None if B is None else B.ctypes.data, int(b_f), None if g is None else _addr(g), a_z, a_lo,
+            addr, h, k, total, block, _addr(P), _addr(S), _ptr(Q), _ptr(B), int(b_f), _ptr(g), a_z, a_lo,
             _addr(marks) if len(marks) else None, len(marks), a_books, _addr(snaps), ctypes.addressof(n_snaps),
             a_Z, a_sd, a_work,
         )  # fmt: skip
