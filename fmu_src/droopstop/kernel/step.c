@@ -159,6 +159,17 @@ static int may_hit(double gp, double dp, double g, double d, double h, int falli
     return ht;
 }
 
+/* the generalised load g = T^T f (n) of a physical load f (N) */
+static void generalised(const ds_plan *p, const double *f, double *g)
+{
+    const int n = p->n, N = p->N;
+    for (int j = 0; j < n; j++) {
+        double s = 0.0;
+        for (int k = 0; k < N; k++) s += p->T[(long)k * n + j] * f[k];
+        g[j] = s;
+    }
+}
+
 /* the held load f (N) and its generalised g (n) at the state x, v (droopstop.rotor.RotorRun.configure) */
 static void held_load(const ds_plan *p, const double *x, const double *v, const double *in, const double *vz,
                       double *f, double *g, double *work_ns)
@@ -209,11 +220,7 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
         }
         for (int k = 0; k < N; k++) f[k] += dot(p->STdr + (long)k * ns, Fz, ns);
     }
-    for (int j = 0; j < n; j++) {
-        double s = 0.0;
-        for (int k = 0; k < N; k++) s += p->T[(long)k * n + j] * f[k];
-        g[j] = s;
-    }
+    generalised(p, f, g);
 }
 
 /* Up to m internal steps of a communication step (see the file's comment).
@@ -241,11 +248,7 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     if (p->has_load) {
         if (given) {
             memcpy(fl, f, sizeof(double) * N);
-            for (int j = 0; j < n; j++) {
-                double t = 0.0;
-                for (int k = 0; k < N; k++) t += p->T[(long)k * n + j] * fl[k];
-                g[j] = t;
-            }
+            generalised(p, fl, g);
         } else
             held_load(p, x0, v0, in, vz, fl, g, wns);
         for (int k = 0; k < N; k++)
