@@ -434,15 +434,26 @@ static double dot1(const ds_phase *ph, const double *a, const double *b, int n)
     return ph->ddot(&nn, (double *)a, &one, (double *)b, &one);
 }
 
-/* y = A x for an n x n A stored by rows (fortran 0) or by columns (1), as numpy's A @ x calls
- * gemv for either layout */
-static void matvec(const ds_phase *ph, const double *A, int fortran, const double *x, double *y, int n)
+/* y = A x for a rows x cols A stored by rows with row stride lda (numpy's A @ x, A a view), or
+ * (fortran) by columns with column stride lda */
+static void matvec_rows(const ds_phase *ph, const double *A, int fortran, int rows, int cols, int lda,
+                        const double *x, double *y)
 {
-    int nn = n, one = 1;
+    int r = rows, c = cols, ld = lda, one = 1;
     double alpha = 1.0, beta = 0.0;
     char trans = fortran ? 'N' : 'T';
-    ph->dgemv(&trans, &nn, &nn, &alpha, (double *)A, &nn, (double *)x, &one, &beta, y, &one);
+    if (rows == 1) { /* numpy's matmul takes one row times a vector as a dot product */
+        y[0] = dot1(ph, A, x, cols);
+        return;
+    }
+    if (fortran)
+        ph->dgemv(&trans, &r, &c, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
+    else
+        ph->dgemv(&trans, &c, &r, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
 }
+
+/* the first 16-byte boundary at or after p (numpy's own arrays start at one, see dot1) */
+static double *aligned(double *p) { return (double *)(((unsigned long)p + 15) & ~15UL); }
 
 /* element (i, j) of an n x n matrix stored by rows or by columns */
 #define AT(A, f, i, j, n) ((f) ? (A)[(long)(j) * (n) + (i)] : (A)[(long)(i) * (n) + (j)])
@@ -458,8 +469,6 @@ typedef struct {
     int e, rate;                      /* the event, and whether its rate (not its gap) is wanted */
     int n_direct, fail;
 } ds_loc;
-
-
 
 /* the state after a step of size s from z0 (see above); NULL when the solve fails */
 static const double *sub_step(ds_loc *L, double s)
@@ -485,8 +494,8 @@ static const double *sub_step(ds_loc *L, double s)
             xt[i] = x0[i] + s * v0[i] + qs * a0[i];
         }
         double *cv = L->rhs + sn, *kx = cv + sn;
-        matvec(ph, ph->C, ph->C_f, vt, cv, n);
-        matvec(ph, ph->K, ph->K_f, xt, kx, n);
+        matvec_rows(ph, ph->C, ph->C_f, n, n, n, vt, cv);
+        matvec_rows(ph, ph->K, ph->K_f, n, n, n, xt, kx);
         for (int i = 0; i < n; i++) {
             double f1 = L->g ? ph->f[i] + L->g[i] : ph->f[i];
             L->rhs[i] = f1 - cv[i] - kx[i];
@@ -582,7 +591,7 @@ int ds_first_event(const ds_phase *ph, const double *z0, const double *z1, doubl
     const int n = ph->n;
     /* every vector at a 16-byte boundary, as numpy's own arrays are (see dot1) */
     const long s3 = (3 * n + 1) / 2 * 2, snn = ((long)n * n + 1) / 2 * 2;
-    double *base = (double *)(((unsigned long)work + 15) & ~15UL);
+    double *base = aligned(work);
     ds_loc L = {ph, z0, z1, g, lo, h, base, base + s3, base + s3 + snn, ipiv, 0, 0, 0, 0};
     int best = -1;
     double best_h = 0.0;
@@ -644,25 +653,7 @@ void ds_quad_forms(const double *v, const double *C, int m, int n, double *out)
     for (int k = 0; k < m; k++) out[k] = quad_form(v + (long)k * n, C, n);
 }
 
-/* y = A x for a rows x cols A stored by rows with row stride lda (numpy's A @ x, A a view), or
- * (fortran) by columns with column stride lda */
-static void matvec_rows(const ds_phase *ph, const double *A, int fortran, int rows, int cols, int lda,
-                        const double *x, double *y)
-{
-    int r = rows, c = cols, ld = lda, one = 1;
-    double alpha = 1.0, beta = 0.0;
-    char trans = fortran ? 'N' : 'T';
-    if (rows == 1) { /* numpy's matmul takes one row times a vector as a dot product */
-        y[0] = dot1(ph, A, x, cols);
-        return;
-    }
-    if (fortran)
-        ph->dgemv(&trans, &r, &c, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
-    else
-        ph->dgemv(&trans, &c, &r, &alpha, (double *)A, &ld, (double *)x, &one, &beta, y, &one);
-}
 
-static double *aligned(double *p) { return (double *)(((unsigned long)p + 15) & ~15UL); }
 
 /* NewmarkSolver._block's arithmetic (NewmarkSolver._scan: the reference's operations, in its
  * order, through the same BLAS; see dot1): up to m event-free steps of size h from z0 (3n),
