@@ -255,6 +255,46 @@ def test_the_direct_lapack_calls_are_scipys_to_the_bit():
         _lu_factor(np.zeros((3, 3)))
 
 
+def test_the_compiled_azimuth_terms_are_pythons_to_the_bit(engine):
+    """ds_step_ctx takes cos psi and sin psi from C's libm (which the compiler may merge into one
+    sincos call): they must be Python's math.cos and math.sin, bit for bit, at the azimuths a run
+    reaches (psi grows without bound) and at awkward ones."""
+    import ctypes
+    import math
+
+    engine("compiled")
+    lib = K.load()
+    rng = np.random.default_rng(3)
+    x = np.concatenate([
+        rng.uniform(-10, 10, 20000), rng.uniform(0, 2e4, 20000), np.arange(-8, 9) * math.pi / 4,
+        [0.0, -0.0, 1e-300, 5e-324, 1e22, math.pi, 2 * math.pi, 1e5 * math.pi],
+    ])  # fmt: skip
+    out = np.empty(2 * len(x))
+    lib.ds_cos_sin(x.ctypes.data, len(x), out.ctypes.data)
+    want = np.array([(math.cos(v), math.sin(v)) for v in x.tolist()]).ravel()
+    assert np.array_equal(out.view(np.int64), want.view(np.int64))
+    assert ctypes.sizeof(K._Ctx) == 8 * 13
+
+
+def test_the_stop_band_decides_as_the_schedule(engine):
+    """KernelStep's shortcut (the band of rotor speeds in which the stops stay) gives what
+    StopSchedule.next gives, for every configuration, at and around every threshold."""
+    from droopstop.dynamics import Config
+    from droopstop.rotor import StopSchedule
+
+    for schedule in (StopSchedule(), StopSchedule(retract=False), StopSchedule(droop_engage=0.3, flap_retract=0.8)):
+        marks = [schedule.droop_retract, schedule.droop_engage, schedule.flap_retract, schedule.flap_engage]
+        ratios = [m * (1 + d) for m in marks for d in (-1e-16, -1e-9, 0.0, 1e-9, 2e-16)]
+        ratios += [-1.0, 0.0, 0.1, 0.6, 1.0, 5.0, float("nan"), float("inf")]
+        for droop in (True, False):
+            for flap in (True, False):
+                cfg = Config(1.0, droop, flap)
+                _, _, lo, hi = K._stop_band(cfg, schedule)
+                for r in ratios:
+                    if lo < r < hi:
+                        assert schedule.next(cfg, r) == (droop, flap), (schedule, droop, flap, r)
+
+
 def test_forcing_the_reference_runs_without_the_kernel_and_says_so(engine):
     engine("reference")
     c = BladeCoSim.create({})

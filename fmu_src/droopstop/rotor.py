@@ -171,9 +171,13 @@ class RotorRun:
 
     def advance(self, t_end: float, inp: RotorInputs) -> tuple[bool, str]:
         """Advance to ``t_end`` [s] with the inputs held; on failure the state is rolled back."""
-        solver = self.unit.solver
         if self.kernel is not None and self.kernel.step(t_end, inp):
             return True, ""
+        return self._advance_reference(t_end, inp)
+
+    def _advance_reference(self, t_end: float, inp: RotorInputs) -> tuple[bool, str]:
+        """:meth:`advance` on the numpy reference path (the compiled step declined the interval)."""
+        solver = self.unit.solver
         t0 = solver.t
         cp = solver.checkpoint()
         hook = solver.state_load
@@ -201,14 +205,32 @@ class RotorRun:
         t0 = solver.t
         n = int(math.ceil((t_end - t0) / dt * (1 - 1e-12)))
         rows = [self._row()]
+        append = rows.append
         status, message = "finished", ""
+        kernel = self.kernel
+        step = kernel.step if kernel is not None else None
+        record = kernel.row if kernel is not None else None
         for k in range(n):
             t = t0 + k * dt
-            ok, msg = self.advance(min(t0 + (k + 1) * dt, t_end), inputs(t))
+            t_next = min(t0 + (k + 1) * dt, t_end)
+            inp = inputs(t)
+            if step is not None and step(t_next, inp):
+                if not kernel.current:  # (an interval with an event: the reference's outputs)
+                    append(self._row())
+                    continue
+                # the compiled step's record (as _row reads it), without the calls around it
+                beta, tip, tip_rate, beta_rate, mech = record()
+                diss, loss, work = solver._books()
+                append((
+                    solver.t, beta, tip, tip_rate, beta_rate, solver.contact, self.psi, system.config.omega, mech,
+                    diss, loss, work,
+                ))  # fmt: skip
+                continue
+            ok, msg = self._advance_reference(t_next, inp)
             if not ok:
                 status, message = "failed", msg
                 break
-            rows.append(self._row())
+            append(self._row())
         cols = {name: np.array(col) for name, col in zip(RotorHistory.COLUMNS, zip(*rows))}
         return RotorHistory(cols, list(solver.events), status, message, system.model.blade.length)
 

@@ -62,7 +62,7 @@ __all__ = ["load", "status", "KernelStep", "Locator", "locator", "SOURCE", "libr
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 7
+VERSION = 8
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -149,6 +149,10 @@ def _open(path: Path):
     lib.ds_step.restype = ctypes.c_int
     # addresses as plain integers: converting arrays to ctypes pointers costs more than the step
     lib.ds_step.argtypes = [ctypes.c_void_p] * 9 + [ctypes.c_int]
+    lib.ds_step_ctx.restype = ctypes.c_int
+    lib.ds_step_ctx.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+    lib.ds_cos_sin.restype = None
+    lib.ds_cos_sin.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
     lib.ds_first_event.restype = ctypes.c_int
     lib.ds_first_event.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 7
     lib.ds_block.restype = ctypes.c_int
@@ -237,6 +241,36 @@ def _pack(arrays: dict):
     return buf, addr
 
 
+def _stop_band(config, schedule) -> tuple:
+    """(config, schedule, lo, hi): rotor-speed ratios lo < Omega / NR < hi at which
+    ``schedule.next(config, ratio)`` keeps both stops as they are (StopSchedule.next's rules: an
+    extended stop retracts at ratio >= its retract speed, a retracted one extends at ratio <= its
+    engage speed).  Outside, the step asks the schedule itself."""
+    from ..rotor import StopSchedule  # (rotor imports this module)
+
+    inf = math.inf
+    if type(schedule) is not StopSchedule:
+        return config, schedule, inf, -inf  # another schedule's rules: always ask it
+    if not schedule.retract:
+        return (config, schedule, -inf, inf) if config.droop and config.flap else (config, schedule, inf, -inf)
+    lo, hi = -inf, inf
+    for extended, retract, engage in (
+        (config.droop, schedule.droop_retract, schedule.droop_engage),
+        (config.flap, schedule.flap_retract, schedule.flap_engage),
+    ):
+        if extended:
+            hi = min(hi, retract)
+        else:
+            lo = max(lo, engage)
+    return config, schedule, lo, hi
+
+
+class _Ctx(ctypes.Structure):
+    """ds_step_ctx's context (step.c): the held inputs u (9) and the unit's fixed buffers."""
+
+    _fields_ = [("u", ctypes.c_double * 9), ("vz", _D), ("out", _D), ("books", _D), ("work", _D)]
+
+
 class _Declined(Exception):
     """The kernel's steps in the rest of an interval failed (KernelStep._rest rolls it back)."""
 
@@ -255,15 +289,22 @@ class KernelStep:
         unit = run.unit
         self.solver, self.system, self.model, self.aero = unit.solver, unit.system, unit.model, unit.aero
         self._ns = self.aero.n_stations if self.aero is not None else 0  # aerodynamic stations
+        self._has_aero = self.aero is not None
         self._vz = (ctypes.c_double * max(1, self._ns))()  # the airwake at the stations [m/s]
+        self._vz_scalar = None  # the one value self._vz holds at every station, if so
         N = self.model.n_dof
         self._N = N
         # ctypes arrays: an item read is a Python float, no numpy scalar in between
         self._out = (ctypes.c_double * (NOUT + len(self.system.gauges)))()
         self._books = (ctypes.c_double * 2)()
-        self._in = (ctypes.c_double * 8)()  # item assignment is cheaper than numpy's
-        self._addr = [ctypes.addressof(a) for a in (self._in, self._out, self._books, self._vz)]
-        self._call = lib.ds_step
+        # the held inputs and the fixed buffers, in one context (ds_step_ctx): a call passes five
+        # addresses, not ten; u is written in one slice assignment (cheaper than numpy's, or items)
+        self._ctx = _Ctx(vz=ctypes.addressof(self._vz), out=ctypes.addressof(self._out))
+        self._ctx.books = ctypes.addressof(self._books)
+        self._ctx_addr = ctypes.addressof(self._ctx)
+        self._u = self._ctx.u
+        self._call = lib.ds_step_ctx
+        self._band = (None, None, 0.0, 0.0)  # (config, schedule, lo, hi): see _stop_band
         self._plans = {}
         self._statics = {}  # (status, coordinates, has_load) -> speed-independent plan arrays
         self._roots = {}  # (id of C, h) -> (C, the damping roots of _damping_root)
@@ -271,7 +312,7 @@ class KernelStep:
         self.n_reference = 0  # steps the kernel declined (the reference path took them)
         self.n_events = 0  # of the steps taken, those with a possible event inside (see _rest)
         self._last_plan = (None, 0.0, False, 0, None)  # (phase, h, has_load, m or 0, plan)
-        self._work, self._work_addr, self._work_len = None, 0, 0  # ds_step's scratch, this unit's own
+        self._work, self._work_len = None, 0  # ds_step's scratch, this unit's own (in the context)
         from ..solvers import newmark  # (newmark imports this module)
 
         # the reference's block lengths: a stacked operator of at most BLOCK steps, a communication
@@ -279,7 +320,7 @@ class KernelStep:
         self._block_steps, self._fast_steps = newmark.BLOCK, newmark.FAST_STEPS
         self._z_out = None
         self._z_addr = 0
-        self._slab, self._slab_addr, self._slab_used = None, 0, 0
+        self._slab, self._slab_addr, self._slab_used, self._slab_len = None, 0, 0, 0
 
     @classmethod
     def for_run(cls, run):
@@ -418,19 +459,25 @@ class KernelStep:
         """Take the communication step to ``t_end`` [s] with inputs ``inp`` (RotorInputs) if it is
         event-free and keeps the stops (a new rotor-speed level is applied here); False (nothing
         changed) otherwise."""
-        run, solver, system = self.run, self.solver, self.system
-        if solver.status_flag != RUNNING or solver.loads.active or solver._work_end is not None:
+        solver = self.solver
+        if solver.status_flag != RUNNING or solver._work_end is not None or solver.loads.active:
             return False
+        run = self.run
         omega = float(inp.omega)
-        old = system.config
-        droop, flap = run.schedule.next(old, omega / run.nominal_speed)
-        if droop != old.droop or flap != old.flap:
-            return False  # the reference retracts or extends the stop (a release, an event)
-        q = run.resolution * run.nominal_speed
+        old = self.system.config
+        schedule, nominal = run.schedule, run.nominal_speed
+        band = self._band
+        if band[0] is not old or band[1] is not schedule:
+            band = self._band = _stop_band(old, schedule)
+        ratio = omega / nominal
+        if not band[2] < ratio < band[3]:  # (inside the band the schedule keeps the stops)
+            droop, flap = schedule.next(old, ratio)
+            if droop != old.droop or flap != old.flap:
+                return False  # the reference retracts or extends the stop (a release, an event)
+        q = run.resolution * nominal
         omega_q = omega if q == 0 else round(omega / q) * q
-        config = old if omega_q == old.omega else Config(omega_q, droop, flap)
         rest = omega * omega - omega_q * omega_q
-        has_load = self.aero is not None or rest != 0
+        has_load = self._has_aero or rest != 0
         if not has_load and solver.f_held is not None:
             return False  # the reference removes the held load (and recomputes the acceleration)
         t0 = solver.t
@@ -442,11 +489,11 @@ class KernelStep:
         prev = solver._h_last
         if abs(h - prev) <= 1e-9 * h:
             h = prev
-        contact = solver.contact
         if n0 <= 1 or (solver.work_limit is not None and n0 > solver.work_limit):
             return False
+        same = omega_q == old.omega
         if h != prev and (
-            config is not old or n0 > self._fast_steps or (system.phases[contact].key, h, n0) not in solver._fast
+            not same or n0 > self._fast_steps or (self.system.phases[solver.contact].key, h, n0) not in solver._fast
         ):
             return False  # a one-off step (the reference builds no operators for it either)
         ns = self._ns
@@ -454,6 +501,11 @@ class KernelStep:
             vz = inp.vz
             if type(vz) is list and len(vz) == ns:
                 self._vz[:] = vz  # (BladeCoSim's checked floats)
+                self._vz_scalar = None
+            elif type(vz) is float:  # one value at every station (a library run's still air)
+                if vz != self._vz_scalar:
+                    self._vz[:] = [vz] * ns
+                    self._vz_scalar = vz
             else:
                 vz = np.asarray(vz, float)
                 if vz.shape == ():
@@ -461,17 +513,24 @@ class KernelStep:
                 elif vz.shape != (ns,):
                     return False  # the reference path reports it
                 self._vz[:] = vz.tolist()
-        if config is old:
-            return self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
+                self._vz_scalar = None
+        pitch, wind = inp.pitch, inp.wind
+        try:  # (cos psi, sin psi and theta_0 at psi: ds_step_ctx, as BladeAero.load)
+            self._u[:] = (omega, rest, run.psi, pitch[0], pitch[1], pitch[2], wind[0], wind[1], 0.0)
+        except (TypeError, IndexError, ValueError):
+            return False  # the reference path reports it
+        if same:
+            return self._take(t0, t_end, n0, h, omega, has_load)
         # a new rotor-speed level with the same stops: the reference's own reconfiguration (the
         # centrifugal potential's change booked as external work, the acceleration recomputed),
         # then the step on the new level's plan; all undone when the step is declined
+        config = Config(omega_q, old.droop, old.flap)
         cp = solver.checkpoint()
         done = False
         try:
             with single():  # the new level's phases and plan: small matrices (droopstop.threads)
                 solver.set_config(config)
-                done = system.config == config and self._take(t0, t_end, n0, h, omega, rest, has_load, inp)
+                done = self.system.config == config and self._take(t0, t_end, n0, h, omega, has_load)
         except _FAILURES:
             done = False  # the reference path meets the same and reports it (RotorRun.advance)
         finally:
@@ -479,40 +538,36 @@ class KernelStep:
                 solver.rollback(cp)  # (keeps event_expected: not part of the state)
         return done
 
-    def _take(self, t0, t_end, n0, h, omega, rest, has_load, inp) -> bool:
-        """The n0 internal steps of size h in the current configuration (see :meth:`step`)."""
-        run, solver, system = self.run, self.solver, self.system
+    def _take(self, t0, t_end, n0, h, omega, has_load) -> bool:
+        """The n0 internal steps of size h in the current configuration (see :meth:`step`; the
+        inputs are in the context already)."""
+        solver = self.solver
         contact = solver.contact
-        ph = system.phases[contact]
+        ph = self.system.phases[contact]
         # a parked rotor (drops; Omega_q = 0) keeps its configuration: the m steps in one product of
         # the reference's stacked operator.  A turning one changes it every few dozen steps (a new
         # rotor-speed level), where building that operator costs more than it saves: the steps one
         # by one.  Decided by the configuration alone, so that a run's numbers never depend on what
         # an earlier run or a restored state left in a cache.
-        stacked = system.config.omega == 0 and n0 <= self._block_steps
+        stacked = n0 if self.system.config.omega == 0 and n0 <= self._block_steps else 0
         last = self._last_plan  # the plan of the last step, most often this one's
-        if last[0] is ph and last[1] == h and last[2] == has_load and last[3] == (n0 if stacked else 0):
+        if last[0] is ph and last[1] == h and last[2] == has_load and last[3] == stacked:
             plan = last[4]
         else:
             plan = self._plans.get((ph.key, h, has_load, n0) if stacked else (ph.key, h, has_load))
-        if plan is None:
-            key, plans = ph.key, self._plans
-            try:
-                with single():  # the plan's operators: small matrices (droopstop.threads)
-                    plan = plans.get((key, h, has_load)) or self._plan(contact, h, has_load)
-                    if stacked:
-                        plan = self._stacked(plan, contact, h, has_load, n0)
-            except _FAILURES:
-                return False  # nothing changed: the reference path meets the same and reports it
-        self._last_plan = (ph, h, has_load, n0 if stacked else 0, plan)
+            if plan is None:
+                key, plans = ph.key, self._plans
+                try:
+                    with single():  # the plan's operators: small matrices (droopstop.threads)
+                        plan = plans.get((key, h, has_load)) or self._plan(contact, h, has_load)
+                        if stacked:
+                            plan = self._stacked(plan, contact, h, has_load, n0)
+                except _FAILURES:
+                    return False  # nothing changed: the reference path meets the same and reports it
+            self._last_plan = (ph, h, has_load, stacked, plan)
         p_addr, _keep, need, size = plan
-        work = self._work_addr if need <= self._work_len else self._grow(need)
-        cps, sps = math.cos(run.psi), math.sin(run.psi)
-        pitch, wind = inp.pitch, inp.wind
-        theta0 = float(pitch[0]) + float(pitch[1]) * cps + float(pitch[2]) * sps  # as BladeAero.load
-        iv = self._in
-        iv[0], iv[1], iv[2], iv[3], iv[4], iv[5], iv[6] = omega, rest, cps, sps, float(wind[0]), float(wind[1]), theta0
-        iv[7] = 0.0  # the held load from the state (ds_step)
+        if need > self._work_len:
+            self._grow(need)
         z0 = solver.z
         if z0 is self._z_out:
             z0_addr = self._z_addr  # the state the last kernel step wrote
@@ -520,11 +575,9 @@ class KernelStep:
             return False
         else:
             z0_addr = _addr(z0)
-        # the new state and the held load, fresh views of the slab (see _new_state)
-        N = self._N
-        region, z1_addr = self._new_state(size + N)
-        a_in, a_out, a_books, a_vz = self._addr
-        k = self._call(p_addr, z0_addr, a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, n0)
+        # the new state and the held load go to a fresh part of the slab (see _new_state)
+        at, z1_addr = self._new_state(size + self._N)
+        k = self._call(p_addr, z0_addr, z1_addr, self._ctx_addr, n0)
         if k < 0 or (k < n0 and stacked):
             # a parked rotor's interval with a possible event is the reference's, as its event-free
             # ones are the reference's stacked arithmetic: drops stay within round-off of it (the
@@ -535,32 +588,35 @@ class KernelStep:
         if k < n0:
             # step k + 1 may hold an event: the k steps, then the rest of the interval with the
             # reference's single steps where an event may be, the kernel's steps between (_rest)
-            return self._rest(t0, t_end, n0, h, k, region, z1_addr, size, has_load, omega)
-        self._commit(region, z1_addr, size, n0, has_load)
+            return self._rest(t0, t_end, n0, h, k, at, z1_addr, size, has_load, omega)
+        self._commit(at, z1_addr, size, n0, has_load)
         self._z_out = solver.z
         solver._h_last = h
         solver.t = t_end
-        run.psi += omega * (t_end - t0)
+        self.run.psi += omega * (t_end - t0)
         self.n_steps += 1
         return True
 
-    def _commit(self, region, z1_addr, size: int, k: int, has_load: bool) -> None:
-        """Make the state ds_step wrote into ``region`` (after k internal steps) the solver's."""
-        solver = self.solver
-        self._slab_used += size + self._N
+    def _commit(self, at: int, z1_addr: int, size: int, k: int, has_load: bool) -> None:
+        """Make the state ds_step wrote at slab offset ``at`` (after k internal steps) the
+        solver's, with the held load after it."""
+        solver, slab = self.solver, self._slab
+        end = at + size
+        self._slab_used = end + self._N
         self._z_addr = z1_addr
-        solver.z = region[:size]
+        solver.z = slab[at:end]
         books = self._books
         solver.dissipated += books[0]
         solver.n_steps += k
         if has_load:
             solver.external_work += books[1]
-            solver.f_held = region[size:]
-            solver._held_gen = {}
+            solver.f_held = slab[end : end + self._N]
+            if solver._held_gen:
+                solver._held_gen = {}
 
-    def _rest(self, t0, t_end, n0, h, k, region, z1_addr, size, has_load, omega) -> bool:
+    def _rest(self, t0, t_end, n0, h, k, at, z1_addr, size, has_load, omega) -> bool:
         """The rest of an interval of n0 steps of size h [s] from t0 to t_end [s] after its first k
-        steps (written by ds_step into ``region``), where step k + 1 may hold an event: the
+        steps (written by ds_step at slab offset ``at``), where step k + 1 may hold an event: the
         reference's own plan of it (NewmarkSolver.advance_through, and _finish after an event),
         whose single steps locate the events and make the switches, with the kernel's steps
         (ds_step with the interval's held load) as its event-free blocks.  False, with the state as
@@ -568,7 +624,7 @@ class KernelStep:
         meets the same."""
         solver, run = self.solver, self.run
         cp = solver.checkpoint()
-        self._commit(region, z1_addr, size, k, has_load)
+        self._commit(at, z1_addr, size, k, has_load)
         solver._h_last = h
         solver.t = t0 + k * h
         if solver.work_limit is not None:  # as advance_to bounds one call
@@ -603,46 +659,50 @@ class KernelStep:
 
     def _segment(self, m: int, h: float, has_load: bool) -> int:
         """Up to m kernel steps of size h from the solver's state with the held load it has (the
-        rest of an interval, see _rest); returns the steps taken (-1 on a failure)."""
+        rest of an interval, see _rest; the interval's inputs are in the context); returns the steps
+        taken (-1 on a failure)."""
         solver, system = self.solver, self.system
         contact = solver.contact
         key = (system.phases[contact].key, h, has_load)
         plan = self._plans.get(key) or self._plan(contact, h, has_load)
         p_addr, _keep, need, size = plan
-        work = self._work_addr if need <= self._work_len else self._grow(need)
+        if need > self._work_len:
+            self._grow(need)
         z0 = solver.z
         if z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
             return -1
-        N = self._N
-        region, z1_addr = self._new_state(size + N)
+        at, z1_addr = self._new_state(size + self._N)
         if has_load:
-            region[size:] = solver.f_held
-        self._in[7] = 1.0  # the held load given (ds_step)
-        a_in, a_out, a_books, a_vz = self._addr
-        j = self._call(p_addr, _addr(z0), a_in, a_vz, z1_addr, z1_addr + 8 * size, a_out, a_books, work, m)
+            self._slab[at + size : at + size + self._N] = solver.f_held
+        u = self._u
+        u[8] = 1.0  # the held load given (ds_step)
+        try:
+            j = self._call(p_addr, _addr(z0), z1_addr, self._ctx_addr, m)
+        finally:
+            u[8] = 0.0
         if j < 0:
             return -1
-        self._commit(region, z1_addr, size, j, has_load)
+        self._commit(at, z1_addr, size, j, has_load)
         if solver._over_work_limit():
             return -1
         return j
 
-    def _grow(self, need: int) -> int:
-        """A scratch array of at least ``need`` doubles for ds_step; its address."""
+    def _grow(self, need: int) -> None:
+        """A scratch array of at least ``need`` doubles for ds_step, in the context."""
         self._work = np.zeros(max(need, 2 * self._work_len))
-        self._work_addr, self._work_len = _addr(self._work), len(self._work)
-        return self._work_addr
+        self._work_len = len(self._work)
+        self._ctx.work = _addr(self._work)
 
     def _new_state(self, size: int):
-        """A fresh array (size,) for the next state and its address: views of a slab never handed
-        out twice (a state array is never reused: whoever holds one keeps its values), so that no
-        address has to be asked of numpy, which costs more than the step's arithmetic."""
-        if self._slab is None or self._slab_used + size > len(self._slab):
-            self._slab = np.empty(max(4096 * size, 1))
-            self._slab_addr = _addr(self._slab)
-            self._slab_used = 0
+        """(offset, address) of a fresh part (size,) of the slab for the next state: views of a slab
+        never handed out twice (a state array is never reused: whoever holds one keeps its values),
+        so that no address has to be asked of numpy, which costs more than the step's arithmetic."""
         k = self._slab_used
-        return self._slab[k : k + size], self._slab_addr + 8 * k
+        if k + size > self._slab_len:
+            self._slab = np.empty(max(4096 * size, 1))
+            self._slab_addr, self._slab_len = _addr(self._slab), len(self._slab)
+            self._slab_used = k = 0
+        return k, self._slab_addr + 8 * k
 
     @property
     def current(self) -> bool:

@@ -33,7 +33,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 7
+#define DS_KERNEL_VERSION 8
 
 typedef struct {
     /* sizes */
@@ -378,6 +378,42 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     out[6] = cols[2 + ng];
     for (int k = 0; k < ng; k++) out[7 + k] = cols[2 + k];
     return m;
+}
+
+/* ds_step with the inputs as the caller holds them and its fixed buffers in one context, so that
+ * a communication step passes five arguments, not ten (each costs the caller ~0.1 us in ctypes):
+ *   u (9): Omega, Omega^2 - Omega_q^2, psi, theta_0, theta_1c, theta_1s, V_x, V_y, held load given;
+ * cos psi, sin psi and theta_0 at psi are computed here as droopstop.kernel.KernelStep computed
+ * them in Python (libm's cos and sin, the same sums), and the held load f follows z1 (3n). */
+typedef struct {
+    double u[9];
+    const double *vz;
+    double *out, *books, *work;
+} ds_ctx;
+
+int ds_step_ctx(const ds_plan *p, const double *z0, double *z1, const ds_ctx *c, int m)
+{
+    const double *u = c->u;
+    double in[8];
+    const double cps = cos(u[2]), sps = sin(u[2]);
+    in[0] = u[0];
+    in[1] = u[1];
+    in[2] = cps;
+    in[3] = sps;
+    in[4] = u[6];
+    in[5] = u[7];
+    in[6] = u[3] + u[4] * cps + u[5] * sps;
+    in[7] = u[8];
+    return ds_step(p, z0, in, c->vz, z1, z1 + 3 * p->n, c->out, c->books, c->work, m);
+}
+
+/* cos and sin of each of n angles (a test that they are Python's math.cos and math.sin) */
+void ds_cos_sin(const double *x, int n, double *out)
+{
+    for (int i = 0; i < n; i++) {
+        out[2 * i] = cos(x[i]);
+        out[2 * i + 1] = sin(x[i]);
+    }
 }
 
 /* ---------------------------------------------------------------------------------------------
