@@ -231,13 +231,14 @@ def _c(a, dtype=float):
 
 def _pack(arrays: dict):
     """The float arrays of ``arrays`` copied into one buffer: (buffer, {name: address})."""
-    flat = {k: np.ravel(np.asarray(a, float)) for k, a in arrays.items()}
-    buf = np.empty(max(1, sum(len(a) for a in flat.values())))
-    base, at, addr = _ptr(buf), 0, {}
-    for k, a in flat.items():
-        buf[at : at + len(a)] = a
+    flat = [np.ravel(a) for a in arrays.values()]  # (views where the arrays are C-ordered)
+    buf = np.concatenate(flat, dtype=float, casting="same_kind") if flat else np.empty(1)
+    if len(buf) == 0:
+        buf = np.empty(1)
+    base, at, addr = _addr(buf), 0, {}
+    for k, a in zip(arrays, flat):
         addr[k] = base + 8 * at
-        at += len(a)
+        at += a.size
     return buf, addr
 
 
