@@ -166,3 +166,36 @@ def test_modal_solution_one_form_equals_the_per_kind_forms(rigid):
     qdd = (qd_p - qd_m) / (2 * h)
     resid = qdd + c * qd + omega**2 * q - (f0 + f1 * sp[:, None])
     assert np.abs(resid).max() < 1e-5 * max(1.0, np.abs(omega**2 * q).max())
+
+
+def _bits(r) -> list:
+    import dataclasses
+
+    arrays = [getattr(r, f.name) for f in dataclasses.fields(r)]
+    return [np.ascontiguousarray(a).tobytes() for a in arrays if isinstance(a, np.ndarray)] + [
+        repr([(e.kind, e.stop, e.t) for e in r.events]),
+        repr(r.meta["counters"]),
+        r.status,
+        r.message,
+    ]
+
+
+@pytest.mark.parametrize("method, n, angle", [("exact", 4, 9.7), ("exact", 6, 2.6), ("exact_thesis", 4, 5.2)])
+def test_the_exact_methods_batched_outputs_are_the_point_by_point_ones(model_blade_model, monkeypatch, method, n, angle):  # noqa: E501
+    """ExactModalSolver.advance_through evaluates the outputs between events together; the result is
+    the one-advance-per-output result bit for bit (states, books, events, counters), with a load
+    table (segment ends between outputs) and with outputs finer than the event search's samples."""
+    from droopstop.solvers.base import ImpactSolver
+    from droopstop.solvers.exact import ExactModalSolver
+
+    m = model_blade_model
+    P = m.point_load(m.blade.length, -0.5)
+    table = (np.array([0.0, 0.0123, 0.1]), np.vstack([0 * P, 0.3 * P, P]))
+    cases = [dict(t_end=0.6, output_dt=1e-3), dict(t_end=0.3, output_dt=7e-5, loads=table)]
+    for kw in cases:
+        batched = simulate_drop(m.blade, angle * DEG, method, n, "modal", model=m, **kw)
+        with monkeypatch.context() as mp:
+            mp.setattr(ExactModalSolver, "advance_through", ImpactSolver.advance_through)
+            single = simulate_drop(m.blade, angle * DEG, method, n, "modal", model=m, **kw)
+        assert batched.ok and len(batched.events) > 3
+        assert _bits(batched) == _bits(single)

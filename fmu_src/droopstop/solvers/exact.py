@@ -23,6 +23,7 @@ Damping dissipation per mode comes from the exact modal energy identity (no quad
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -509,6 +510,91 @@ class ExactModalSolver(ImpactSolver):
         evaluated = self._eval([0.0, s], integral=True)
         d, wk = self._segment_energy(s, evaluated)
         return evaluated[0][1], evaluated[1][1], (self.dissipated + d, self.impact_loss, self.external_work + wk)
+
+    # ------------------------------------------------------------------ batched outputs
+    def advance_through(self, times) -> tuple[list, bool, str]:
+        """:meth:`ImpactSolver.advance_through` with the outputs between events in one evaluation.
+
+        After each advance the solver knows its current search window and the window's first event
+        (or none).  The advances to the following output times that stay short of that event, the
+        window's end and the load segment's end change nothing but the time (:meth:`_step_impl`'s
+        rules, emulated with its own arithmetic, counters included), so their points are evaluated
+        together: one closed-form evaluation of all their times (the rows of a closed-form
+        evaluation are independent, so each is bit-identical to :meth:`point`'s).
+        """
+        snaps = []
+        times = [float(tk) for tk in times]
+        i, n = 0, len(times)
+        while i < n:
+            ok, msg = self.advance_to(times[i])
+            if not ok:
+                return snaps, False, msg
+            snaps.append(self.snapshot())
+            i += 1
+            j, steps = self._plain_run(times, i)
+            if j > i:
+                snaps.extend(self._snapshots(times[i:j]))
+                self.t = times[j - 1]
+                self.n_steps += steps
+                self._n_single += steps
+                i = j
+        return snaps, True, ""
+
+    def _plain_run(self, times: list, i: int) -> tuple[int, int]:
+        """(j, steps): times[i:j] are advances that change only the time (see advance_through), and
+        the internal steps advance_to would take for them."""
+        if self.status_flag != RUNNING or self.state_load is not None or self._window is None:
+            return i, 0
+        (searched, w_end), hit = self._window
+        if searched != self.searched:
+            return i, 0
+        # _step_impl's rules for a plain step to t_goal: short of the window's event, or, without one,
+        # within the window and short of a segment end that the window reaches
+        if hit is not None:
+            limit, inclusive = self.tau + hit[1], False  # plain while tau + s > t_goal
+        elif w_end >= self.seg_end:
+            limit, inclusive = self.seg_end, False  # (w_end >= seg_end and seg_end <= t_goal: its end)
+        else:
+            limit, inclusive = w_end, True  # plain while w_end >= t_goal
+        t, steps, j, n = self.t, 0, i, len(times)
+        min_spacing = self._min_spacing() if self.work_limit is not None else None
+        while j < n:
+            target = times[j]
+            if not math.isfinite(target) or target < t:
+                break  # (advance_to reports it)
+            if min_spacing is not None and max(1, math.ceil((target - t) / min_spacing)) > self.work_limit:
+                break  # (advance_to refuses it)
+            k = 0
+            while t < target:  # _advance_impl's loop: step(target - t) to t + (target - t)
+                goal = t + (target - t)
+                if not (goal < limit or (inclusive and goal == limit)):
+                    return j, steps
+                t = goal
+                k += 1
+            t = target
+            steps += k
+            j += 1
+        return j, steps
+
+    def _snapshots(self, times: list) -> list:
+        """Snapshots at ``times`` [s] in the current segment (each as :meth:`snapshot` there)."""
+        ph = self.system.phases[self.contact]
+        s = np.array([0.0] + [tk - self.tau for tk in times])
+        q, qd, iq = self._eval(s, integral=True)
+        # _segment_energy's sums, row by row (broadcasting changes no element's arithmetic)
+        fe0, f1 = self.f0 - ph.f, self.f1
+        q0, v0, Q, V, IQ = q[0], qd[0], q[1:], qd[1:], iq[1:]
+        w2, sc = ph.omega**2, s[1:, None]
+        f_end = self.f0 + f1 * sc
+        diss = -(0.5 * (V**2 - v0**2) + 0.5 * w2 * (Q**2 - q0**2)) + (f_end * Q - self.f0 * q0) - f1 * IQ
+        work = ((fe0 + f1 * sc) * Q - fe0 * q0) - f1 * IQ
+        out = []
+        for k, tk in enumerate(times):
+            self.t = tk
+            d, wk = float(np.sum(diss[k])), float(np.sum(work[k]))
+            books = (self.dissipated + d, self.impact_loss, self.external_work + wk)
+            out.append(self._snap(Q[k].copy(), V[k].copy(), *books))
+        return out
 
     # ------------------------------------------------------------------ state
     def _state_dict(self, with_events: bool = True):
