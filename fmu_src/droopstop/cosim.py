@@ -157,6 +157,43 @@ _FROM_RECORD = tuple(
 )
 
 
+#: the FMU's own outputs (key None in _FROM_RECORD), in the order fmi_outputs computes them
+_OWN = (
+    "droopStop.contact",
+    "droopStop.moment",
+    "droopStop.contacts",
+    "droopStop.lastContactTime",
+    "flapStop.contact",
+    "flapStop.moment",
+    "rotor.azimuth",
+    "droopStop.retracted",
+    "flapStop.retracted",
+)
+
+
+def _record_builder():
+    """``build(record, own) -> {FMI name: value}`` in the order of OUTPUTS, from _FROM_RECORD: one
+    dict display, generated once (a loop over the 20 outputs costs 3 us at every step)."""
+    assert sorted(n for n, k, _ in _FROM_RECORD if k is None) == sorted(_OWN)
+    items = []
+    for name, key, index in _FROM_RECORD:
+        if key is None:
+            value = f"own[{_OWN.index(name)}]"
+        elif index is None:
+            value = f"record[{key!r}]"
+        else:
+            value = f"record[{key!r}][{index}]"
+        items.append(f"{name!r}: {value}")
+    code = "def build(record, own):\n    return {" + ", ".join(items) + "}\n"
+    scope = {}
+    exec(compile(code, "<droopstop.cosim output record>", "exec"), scope)  # noqa: S102 - our own table
+    return scope["build"]
+
+
+_BUILD_RECORD = _record_builder()
+_TWO_PI = 2 * math.pi
+
+
 def fmi_outputs(record: dict, status: int, droop_contacts: int, last_contact: float, psi: float, config, flap_stop):
     """The FMU's outputs by their FMI names (the order of :data:`OUTPUTS`) from the library's record
     of one point (the keys of ImpactSystem.outputs and the energy books; see OutputSpec.record) and
@@ -164,26 +201,19 @@ def fmi_outputs(record: dict, status: int, droop_contacts: int, last_contact: fl
     unwrapped azimuth [rad], the configuration and whether the flap stop is enabled.  The one place
     the record is written."""
     moment = record["stop_moment"]
-    own = {
-        "droopStop.contact": status == DROOP,
-        "droopStop.moment": moment if status == DROOP else 0.0,
-        "droopStop.contacts": droop_contacts,
-        "droopStop.lastContactTime": float(last_contact),
-        "flapStop.contact": status == FLAP,
-        "flapStop.moment": moment if status == FLAP else 0.0,
-        "rotor.azimuth": math.fmod(psi, 2 * math.pi) % (2 * math.pi),
-        "droopStop.retracted": not config.droop,
-        "flapStop.retracted": not (flap_stop and config.flap),
-    }
-    out = {}
-    for name, key, index in _FROM_RECORD:
-        if key is None:
-            out[name] = own[name]
-        elif index is None:
-            out[name] = record[key]
-        else:
-            out[name] = record[key][index]
-    return out
+    droop, flap = status == DROOP, status == FLAP
+    own = (
+        droop,
+        moment if droop else 0.0,
+        droop_contacts,
+        float(last_contact),
+        flap,
+        moment if flap else 0.0,
+        math.fmod(psi, _TWO_PI) % _TWO_PI,
+        not config.droop,
+        not (flap_stop and config.flap),
+    )
+    return _BUILD_RECORD(record, own)
 
 
 _le = operator.le
