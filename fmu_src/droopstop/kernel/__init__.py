@@ -231,7 +231,8 @@ def _c(a, dtype=float):
 
 def _pack(arrays: dict):
     """The float arrays of ``arrays`` copied into one buffer: (buffer, {name: address})."""
-    flat = [np.ravel(a) for a in arrays.values()]  # (views where the arrays are C-ordered)
+    # (views where the arrays are C-ordered; the method, not np.ravel's Python wrapper, for arrays)
+    flat = [a.ravel() if type(a) is np.ndarray else np.ravel(a) for a in arrays.values()]
     buf = np.concatenate(flat, dtype=float, casting="same_kind") if flat else np.empty(1)
     if len(buf) == 0:
         buf = np.empty(1)
