@@ -13,6 +13,7 @@ import pytest
 
 import droopstop.kernel as K
 from droopstop.cosim import OUTPUTS, BladeCoSim
+from droopstop.dynamics import Config
 from harness.coupling import Coupling, blade_specs
 from harness.scenario import load_scenario
 
@@ -293,6 +294,62 @@ def test_the_stop_band_decides_as_the_schedule(engine):
                 for r in ratios:
                     if lo < r < hi:
                         assert schedule.next(cfg, r) == (droop, flap), (schedule, droop, flap, r)
+
+
+@pytest.mark.cpu_sensitive
+def test_the_compiled_operator_is_the_references_to_the_bit(engine, monkeypatch):
+    """Locator.operator (ds_operator: NewmarkSolver._build_operator of a coupled phase in C) gives
+    the numpy reference's A, B and c bit for bit, in the same layouts (B by columns, as numpy's
+    vstack of LAPACK's solutions), for unit and full mass matrices, matrices stored by rows and by
+    columns, stiff and soft, and on the phases of an engagement's rotor-speed levels."""
+    from droopstop.phase import Phase
+    from droopstop.solvers.newmark import NewmarkSolver
+
+    engine("compiled")
+    loc = K.locator()
+    assert loc is not None and loc.numpy_bits
+
+    class Counter:
+        n_factorizations = 0
+
+    def reference(ph, h):
+        with monkeypatch.context() as mp:
+            mp.setattr(K, "locator", lambda: None)
+            import droopstop.solvers.newmark as nm
+
+            mp.setattr(nm, "locator", lambda: None)
+            return NewmarkSolver._build_operator(Counter(), ph, h)
+
+    def same(a, b):
+        return (
+            a.shape == b.shape
+            and a.flags.c_contiguous == b.flags.c_contiguous
+            and a.flags.f_contiguous == b.flags.f_contiguous
+            and np.array_equal(a.view(np.int64), b.view(np.int64))
+        )
+
+    rng = np.random.default_rng(9)
+    phases = []
+    for n in (1, 2, 3, 7, 8, 12, 13):
+        for k in range(6):
+            spd = lambda a: a @ a.T  # noqa: E731
+            M = np.eye(n) if k % 2 else spd(rng.standard_normal((n, n))) + n * np.eye(n)
+            C = spd(rng.standard_normal((n, n))) * 10.0 ** rng.uniform(-3, 1)
+            Kk = spd(rng.standard_normal((n, n))) * 10.0 ** rng.uniform(0, 6)
+            Kk = np.asfortranarray(Kk) if k % 3 == 0 else Kk
+            phases.append((Phase(0, M, C, Kk, rng.standard_normal(n), np.eye(n), np.zeros(n), [], False, None),
+                           10.0 ** rng.uniform(-6, -2)))  # fmt: skip
+    c = BladeCoSim.create({"blade.preset": "h46_blade", "init.mode": "rest", "aero.enabled": True})
+    for omega in (1.0, 4.321, 8.29):
+        phases += [(ph, c.solver.dt) for ph in c.system.phases_of(Config(omega, True, True)).values()]
+    for ph, h in phases:
+        got = loc.operator(ph, h)
+        assert got is not None
+        assert all(same(a, b) for a, b in zip(got, reference(ph, h))), (ph.n, h)
+    # a diagonal phase and a singular Keff are left to the reference
+    assert loc.operator(c.system.phases_of(Config(0.0, True, True))[0], 1e-4) is None
+    z = np.zeros((3, 3))
+    assert loc.operator(Phase(0, z, z, z, np.zeros(3), np.eye(3), np.zeros(3), [], False, None), 1e-3) is None
 
 
 def test_forcing_the_reference_runs_without_the_kernel_and_says_so(engine):

@@ -62,7 +62,7 @@ __all__ = ["load", "status", "KernelStep", "Locator", "locator", "SOURCE", "libr
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 8
+VERSION = 9
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -152,6 +152,9 @@ def _open(path: Path):
     lib.ds_step_ctx.restype = ctypes.c_int
     lib.ds_step_ctx.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
     lib.ds_cos_sin.restype = None
+    lib.ds_operator.restype = ctypes.c_int
+    lib.ds_operator.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p, ctypes.c_int] * 3
+    lib.ds_operator.argtypes += [ctypes.c_double] + [ctypes.c_void_p] * 6
     lib.ds_cos_sin.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
     lib.ds_first_event.restype = ctypes.c_int
     lib.ds_first_event.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 7
@@ -800,7 +803,12 @@ class Locator:
         self._call = lib.ds_first_event
         self._block = lib.ds_block
         self._blocks = lib.ds_blocks
+        self._operator = lib.ds_operator
         self._fns = [_scipy_function(m, n) for m, n in _SIGNATURES]
+        self._fns_only = _LocPhase()  # (ds_operator reads only the functions of a phase)
+        self._fns_only.brentq, self._fns_only.getrf, self._fns_only.getrs = self._fns[:3]
+        self._fns_only.ddot, self._fns_only.dgemv = self._fns[3:]
+        self._fns_addr = ctypes.addressof(self._fns_only)
         self.numpy_bits = self._reproduces_numpy(lib)
         self.einsum_order = self._sums_as_einsum(lib)
         self.numpy_sums = self._sums_as_numpy(lib)
@@ -908,6 +916,30 @@ class Locator:
             self._phases.pop(next(iter(self._phases)))
         self._phases[id(ph)] = (ctypes.addressof(st), (st, (buf, ints, own, rows), ph))
         return self._phases[id(ph)][0]
+
+    def operator(self, ph, h: float):
+        """NewmarkSolver._build_operator's (A, B, c) of a coupled phase ``ph`` and step ``h`` [s],
+        computed in C (ds_operator: the same LAPACK calls and numpy's gemv on the phase's own
+        arrays, so bit for bit the reference's), or None: a diagonal phase, scipy's BLAS not
+        reproducing numpy's here (numpy_bits), or a singular Keff (the reference then meets it)."""
+        if ph.diagonal or not self.numpy_bits:
+            return None
+        n, f = ph.n, ph.f
+        if not _rows(f) or f.shape != (n,):
+            return None
+        mats = []
+        for a in (ph.M, ph.C, ph.K):  # (read element by element: any layout, flagged)
+            if a.dtype != np.float64 or a.shape != (n, n):
+                return None
+            fortran = a.flags.f_contiguous and not a.flags.c_contiguous
+            a = a if fortran or a.flags.c_contiguous else _c(a)
+            mats += [_addr(a), int(fortran)]
+        A, B, c = np.empty((3 * n, 3 * n)), np.empty((3 * n, n), order="F"), np.empty(3 * n)
+        work, ipiv = np.empty(5 * n * n + 8), np.empty(max(1, n), np.intc)
+        args = (_addr(f), _addr(A), _addr(B), _addr(c), _addr(work), _addr(ipiv))
+        if self._operator(self._fns_addr, n, *mats, h, *args) != 0:
+            return None
+        return A, B, c
 
     def first_event(self, solver, ph, z0, z1, h: float):
         """(event, h*, z*, None), None (no event in the step) or DECLINED, for the step of size h

@@ -33,7 +33,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 8
+#define DS_KERNEL_VERSION 9
 
 typedef struct {
     /* sizes */
@@ -495,6 +495,67 @@ static double *aligned(double *p) { return (double *)(((unsigned long)p + 15) & 
 #define AT(A, f, i, j, n) ((f) ? (A)[(long)(j) * (n) + (i)] : (A)[(long)(i) * (n) + (j)])
 
 double ds_dot(const ds_phase *ph, const double *a, const double *b, int n) { return dot1(ph, a, b, n); }
+
+/* NewmarkSolver._build_operator of a coupled phase (not diagonal), the same arithmetic in the
+ * same order, with the same LAPACK calls (getrf once, getrs for each right-hand side block, as
+ * scipy's dgetrf/dgetrs wrappers make them on column-major copies) and numpy's B @ f (gemv):
+ *   Keff = (M + (h/2) C) + (h^2/4) K,  G_x = -Keff^-1 K,  G_v = -Keff^-1 (C + h K),
+ *   G_a = -Keff^-1 ((h/2) C + (h^2/4) K),  Kinv = Keff^-1;
+ *   A = [[I + (h^2/4) G_x, h I + (h^2/4) G_v, (h^2/4) (I + G_a)],
+ *        [(h/2) G_x, I + (h/2) G_v, (h/2) (I + G_a)],
+ *        [G_x, G_v, G_a]]    (3n x 3n, by rows)
+ *   B = [(h^2/4) Kinv; (h/2) Kinv; Kinv] (3n x n, by columns, as numpy's vstack of them),  c = B f.
+ * M, C, K (n x n) by rows, or by columns where M_f, C_f, K_f; ph: only its BLAS and LAPACK functions.
+ * work: 5 n^2 + 8 doubles, ipiv: n ints.  Returns 0, or the LAPACK info (A, B, c then unusable). */
+int ds_operator(const ds_phase *ph, int n, const double *M, int M_f, const double *C, int C_f, const double *K,
+                int K_f, double h, const double *f, double *A, double *B, double *c, double *work, int *ipiv)
+{
+    const int s = 3 * n;
+    const long nn2 = (long)n * n;
+    const double hh = 0.5 * h, qq = 0.25 * h * h;
+    double *keff = aligned(work), *gx = aligned(keff + nn2), *gv = aligned(gx + nn2), *ga = aligned(gv + nn2);
+    double *ki = aligned(ga + nn2);
+    for (int j = 0; j < n; j++) /* column-major, as the wrappers' copies */
+        for (int i = 0; i < n; i++) {
+            const long at = (long)j * n + i;
+            const double m = AT(M, M_f, i, j, n), cc = AT(C, C_f, i, j, n), k = AT(K, K_f, i, j, n);
+            keff[at] = (m + hh * cc) + qq * k;
+            gx[at] = k;
+            gv[at] = cc + h * k;
+            ga[at] = hh * cc + qq * k;
+            ki[at] = i == j ? 1.0 : 0.0;
+        }
+    int nn = n, info = 0;
+    char trans = 'N';
+    ph->getrf(&nn, &nn, keff, &nn, ipiv, &info);
+    if (info != 0) return info;
+    double *rhs[4] = {gx, gv, ga, ki};
+    for (int r = 0; r < 4; r++) {
+        ph->getrs(&trans, &nn, &nn, keff, &nn, ipiv, rhs[r], &nn, &info);
+        if (info != 0) return info;
+    }
+    for (long i = 0; i < 3 * nn2; i++) A[i] = 0.0; /* (the acceleration rows are written below) */
+    for (int i = 0; i < n; i++)
+        for (int j = 0; j < n; j++) {
+            const long at = (long)j * n + i; /* (i, j) of the column-major solutions */
+            const double x = -gx[at], v = -gv[at], a = -ga[at], e = i == j ? 1.0 : 0.0;
+            double *r0 = A + (long)i * s, *r1 = A + (long)(n + i) * s, *r2 = A + (long)(2 * n + i) * s;
+            r2[j] = x;
+            r2[n + j] = v;
+            r2[2 * n + j] = a;
+            r1[j] = hh * x;
+            r1[n + j] = e + hh * v;
+            r1[2 * n + j] = hh * (e + a);
+            r0[j] = e + qq * x;
+            r0[n + j] = h * e + qq * v;
+            r0[2 * n + j] = qq * (e + a);
+            B[(long)j * s + i] = qq * ki[at]; /* (by columns: numpy's vstack of the solutions keeps */
+            B[(long)j * s + n + i] = hh * ki[at]; /* their column-major order, and B @ f is gemv 'N') */
+            B[(long)j * s + 2 * n + i] = ki[at];
+        }
+    matvec_rows(ph, B, 1, s, n, s, f, c);
+    return 0;
+}
 
 typedef struct {
     const ds_phase *ph;

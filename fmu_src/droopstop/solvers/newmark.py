@@ -229,8 +229,15 @@ class NewmarkSolver(ImpactSolver):
         """(A, B, c) of :meth:`_operator` for phase ``ph`` and step ``h`` [s] (one factorisation)."""
         n = ph.n
         M, C, K = ph.M, ph.C, ph.K
-        Keff = M + 0.5 * h * C + 0.25 * h * h * K
         self.n_factorizations += 1
+        loc = None if ph.diagonal else locator()
+        if loc is not None:
+            # the same arithmetic compiled (droopstop.kernel.Locator.operator, bit for bit this one):
+            # a run-up builds an operator at every rotor-speed level, 44 us here, 5 us there
+            op = loc.operator(ph, h)
+            if op is not None:
+                return op
+        Keff = M + 0.5 * h * C + 0.25 * h * h * K
         if ph.diagonal:
             inv = 1.0 / np.diag(Keff)
             G_x = -(inv * np.diag(K))[:, None] * np.eye(n)
