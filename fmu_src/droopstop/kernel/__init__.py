@@ -534,7 +534,10 @@ class KernelStep:
         done = False
         try:
             with single():  # the new level's phases and plan: small matrices (droopstop.threads)
-                solver.set_config(config)
+                if has_load:
+                    self._new_level(config)
+                else:
+                    solver.set_config(config)  # (the step keeps the acceleration: the reference's)
                 done = self.system.config == config and self._take(t0, t_end, n0, h, omega, has_load)
         except _FAILURES:
             done = False  # the reference path meets the same and reports it (RotorRun.advance)
@@ -542,6 +545,22 @@ class KernelStep:
             if not done:
                 solver.rollback(cp)  # (keeps event_expected: not part of the state)
         return done
+
+    def _new_level(self, config) -> None:
+        """ImpactSolver.set_config for a new rotor-speed level with the same stops, as the kernel's
+        step needs it: the phases of ``config`` and the change of the centrifugal potential of the
+        current state, 1/2 (Omega_new^2 - Omega_old^2) w^T K_G w, booked as external work (the
+        reference books the same as the difference of two mechanical energies: equal to
+        round-off).  The acceleration is left as it is: ds_step recomputes it from the state for the
+        new level's held load (has_load; without one the reference's set_config runs)."""
+        solver, system = self.solver, self.system
+        old = system.config
+        x, v = solver._state_xv()
+        w = system.physical(solver.contact, x, v)[0]
+        model = system.model
+        work = 0.5 * (config.omega * config.omega - old.omega * old.omega) * float(w @ (model.K_G @ w))
+        system.set_config(config)
+        solver.external_work += work
 
     def _take(self, t0, t_end, n0, h, omega, has_load) -> bool:
         """The n0 internal steps of size h in the current configuration (see :meth:`step`; the
