@@ -526,9 +526,9 @@ class KernelStep:
             return False  # the reference path reports it
         if same:
             return self._take(t0, t_end, n0, h, omega, has_load)
-        # a new rotor-speed level with the same stops: the reference's own reconfiguration (the
-        # centrifugal potential's change booked as external work, the acceleration recomputed),
-        # then the step on the new level's plan; all undone when the step is declined
+        # a new rotor-speed level with the same stops: the new level's phases, the centrifugal
+        # potential's change booked as external work (_new_level), then the step on the new
+        # level's plan; all undone when the step is declined
         config = Config(omega_q, old.droop, old.flap)
         cp = solver.checkpoint()
         done = False
@@ -600,7 +600,12 @@ class KernelStep:
         else:
             z0_addr = _addr(z0)
         # the new state and the held load go to a fresh part of the slab (see _new_state)
-        at, z1_addr = self._new_state(size + self._N)
+        N = self._N
+        at = self._slab_used
+        if at + size + N > self._slab_len:
+            at, z1_addr = self._new_state(size + N)
+        else:
+            z1_addr = self._slab_addr + 8 * at
         k = self._call(p_addr, z0_addr, z1_addr, self._ctx_addr, n0)
         if k < 0 or (k < n0 and stacked):
             # a parked rotor's interval with a possible event is the reference's, as its event-free
@@ -613,8 +618,19 @@ class KernelStep:
             # step k + 1 may hold an event: the k steps, then the rest of the interval with the
             # reference's single steps where an event may be, the kernel's steps between (_rest)
             return self._rest(t0, t_end, n0, h, k, at, z1_addr, size, has_load, omega)
-        self._commit(at, z1_addr, size, n0, has_load)
-        self._z_out = solver.z
+        # (_commit, inline: this runs at every communication step)
+        slab, end = self._slab, at + size
+        self._slab_used = end + N
+        self._z_addr = z1_addr
+        solver.z = self._z_out = slab[at:end]
+        books = self._books
+        solver.dissipated += books[0]
+        solver.n_steps += n0
+        if has_load:
+            solver.external_work += books[1]
+            solver.f_held = slab[end : end + N]
+            if solver._held_gen:
+                solver._held_gen = {}
         solver._h_last = h
         solver.t = t_end
         self.run.psi += omega * (t_end - t0)
