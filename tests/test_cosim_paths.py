@@ -7,6 +7,8 @@ FMU's accuracy contract rests on.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -137,6 +139,15 @@ def test_the_outputs_have_one_definition_keyed_by_name(reference_kernel):
     assert core.outputs == fmi_outputs(
         record, core.solver.contact, core.droop_contacts, core._count[2], core.psi, core.system.config, False
     )
+    # each output is its record entry (OutputSpec.record), or the unit's own state
+    for o in OUTPUTS:
+        if o.record:
+            key, _, index = o.record.partition("[")
+            want = record[key] if not index else record[key][int(index[:-1])]
+            assert core.outputs[o.name] == want, o.name
+    assert core.outputs["droopStop.contacts"] == core.droop_contacts
+    assert core.outputs["rotor.azimuth"] == math.fmod(core.psi, 2 * math.pi) % (2 * math.pi)
+    assert core.outputs["droopStop.contact"] == (core.solver.contact == 1)
     # the unit writes no output by its FMI name outside the table
     src = inspect.getsource(cosim)
     assert src.count('"tip.deflection"') == 0 and src.count('"energy.mechanical"') == 0
