@@ -12,7 +12,8 @@ with (A, B, c) the one-step operator of :meth:`~droopstop.solvers.newmark.Newmar
 (a turning rotor: a new rotor-speed level needs only that), or, on a parked rotor, whose
 configuration lasts, all m steps in one product of the reference's stacked operator
 (:meth:`~droopstop.solvers.newmark.NewmarkSolver._block_ops`).  A new rotor-speed level with the same
-stops is applied here with the reference's ``set_config`` and undone if the step is declined.
+stops is applied here (:meth:`KernelStep._new_level`: the new phases, the centrifugal potential's
+change booked as external work) and undone if the step is declined.
 When an internal step may hold an event, the kernel stops before it; on a turning rotor the
 interval goes on with the reference's own plan (``advance_through`` and ``_finish``): its single
 steps where an event may be (the event located by :class:`Locator`, the method's switch), the
@@ -22,7 +23,9 @@ failure anywhere rolls the interval back whole, and the reference takes it.
 The reference's event location (``NewmarkSolver._first_event``) and event-free blocks
 (``NewmarkSolver._scan``) are compiled too (:class:`Locator`), with scipy's own C routines (brentq,
 getrf/getrs, ddot/dgemv) on the reference's arrays: they give the reference's numbers, bit for bit
-where scipy's BLAS reproduces numpy's (checked at load).
+where scipy's BLAS reproduces numpy's (checked at load).  So is the one-step operator of a coupled
+phase (:meth:`Locator.operator`, which ``NewmarkSolver._build_operator`` asks first: a run-up builds
+one at every rotor-speed level).
 
 The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects it, and it is
 what runs wherever the kernel cannot be loaded (no compiler, another platform), after one logged
@@ -152,10 +155,10 @@ def _open(path: Path):
     lib.ds_step_ctx.restype = ctypes.c_int
     lib.ds_step_ctx.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
     lib.ds_cos_sin.restype = None
+    lib.ds_cos_sin.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
     lib.ds_operator.restype = ctypes.c_int
     lib.ds_operator.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p, ctypes.c_int] * 3
     lib.ds_operator.argtypes += [ctypes.c_double] + [ctypes.c_void_p] * 6
-    lib.ds_cos_sin.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
     lib.ds_first_event.restype = ctypes.c_int
     lib.ds_first_event.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double] + [ctypes.c_void_p] * 7
     lib.ds_block.restype = ctypes.c_int
