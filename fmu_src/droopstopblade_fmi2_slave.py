@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import operator
 import uuid
+from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Boolean, DefaultExperiment, Fmi2Slave, Integer, Real, String
@@ -91,6 +92,7 @@ class DroopStopBlade(Fmi2Slave):
         self._values = {p.name: p.default for p in PARAMETERS}
         self._input_values = {i.name: i.start for i in INPUTS}  # until initialisation, then the core's
         self._core: BladeCoSim | None = None
+        self._guard = None  # (publish, pick, copy, its address, count): see _find_guard
         self._refused: str | None = None
         self._start_time = 0.0
         self._stop_time: float | None = None
@@ -394,6 +396,10 @@ class DroopStopBlade(Fmi2Slave):
             return
         self._phase = "stepping"
         try:
+            self._guard = self._find_guard()
+        except Exception:  # noqa: BLE001 - only an optimisation: without it every get goes to Python
+            self._guard = None
+        try:
             self._core = BladeCoSim.create(self._values, self._start_time, self._stop_time, self._input_values)
         except Exception as exc:  # noqa: BLE001 - ValueError for bad parameters; anything else is refused too
             # pythonfmu ignores the return value here and an exception would be fmi2Fatal: refuse
@@ -439,7 +445,50 @@ class DroopStopBlade(Fmi2Slave):
                 f"droop-stop contact #{self._core.outputs['droopStop.contacts']} at t = "
                 f"{self._core.outputs['droopStop.lastContactTime']:.6g} s"
             )
+        if self._guard is not None:
+            try:
+                self._publish()
+            except Exception:  # noqa: BLE001 - nothing published: the guard asks Python for the outputs
+                self._guard = None
         return True
+
+    # ------------------------------------------------------------------ outputs for the guard
+    def _find_guard(self):
+        """(publish, output names in the guard's order, their count) when this instance runs behind
+        the FMU's compiled guard (fmu_src/guard: "outputs answered here"), else None: the class
+        alone (tests of the adapter), or a guard that does not list exactly the outputs."""
+        if not self.resources:
+            return None
+        import ctypes
+        import os
+
+        root = Path(self.resources).parent
+        for lib_path in sorted(root.glob(f"binaries/*/{type(self).__name__}.*")):
+            try:  # (the host has loaded it: RTLD_NOLOAD never loads a second copy)
+                lib = ctypes.CDLL(str(lib_path), mode=os.RTLD_NOLOAD | os.RTLD_NOW)
+                count, vr_of, publish = (
+                    lib.droopstop_guard_output_count,
+                    lib.droopstop_guard_output_vr,
+                    lib.droopstop_guard_publish,
+                )
+            except (OSError, AttributeError):
+                continue
+            count.restype, count.argtypes = ctypes.c_size_t, []
+            vr_of.restype, vr_of.argtypes = ctypes.c_long, [ctypes.c_size_t]
+            publish.restype, publish.argtypes = ctypes.c_int, [ctypes.c_void_p, ctypes.c_size_t]
+            n = count()
+            names = [self.vars[vr].name if vr in self.vars else None for vr in (vr_of(i) for i in range(n))]
+            if n == 0 or sorted(map(str, names)) != sorted(o.name for o in OUTPUTS):
+                return None
+            copy = (ctypes.c_double * n)()
+            return publish, operator.itemgetter(*names), copy, ctypes.addressof(copy), n
+        return None
+
+    def _publish(self):
+        """Hand the guard this step's outputs (see _find_guard); Booleans and integers as numbers."""
+        publish, pick, copy, addr, n = self._guard
+        copy[:] = pick(self._core.outputs)
+        publish(addr, n)
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self):

@@ -591,6 +591,71 @@ def job_blades_alone(args):
     return {"together": finals(together), "alone": alone}
 
 
+def job_output_copy(args):
+    """The guard's copy of the outputs (fmu_src/guard: "outputs answered here") against the Python
+    slave's own answers: after steps, after a restored state and after a discarded step; and how
+    many gets reached Python."""
+    h = Host(args["fmu"])
+    s = h.slave("a", args.get("start_values"))
+    slave_cls = next(m.DroopStopBlade for m in list(sys.modules.values()) if hasattr(m, "DroopStopBlade"))
+    calls = {"n": 0}
+    for name in ("get_real", "get_integer", "get_boolean"):
+        original = getattr(slave_cls, name)
+
+        def counted(self, vrs, _original=original):
+            calls["n"] += 1
+            return _original(self, vrs)
+
+        setattr(slave_cls, name, counted)
+    outs = [v for v in h.vars.values() if v.causality == "output"]
+    params = {t: next(v for v in h.vars.values() if v.causality == "parameter" and v.type == t)
+              for t in ("Real", "Integer", "Boolean")}  # fmt: skip
+    get = {"Real": s.getReal, "Integer": s.getInteger, "Boolean": s.getBoolean}
+
+    def read(with_parameter):
+        # the outputs of each type in one get; with a parameter first, the get is not of outputs
+        # only, so Python answers it
+        out = {}
+        for t, fn in get.items():
+            vs = [v for v in outs if v.type == t]
+            refs = ([params[t].valueReference] if with_parameter else []) + [v.valueReference for v in vs]
+            got = list(fn(refs))[1 if with_parameter else 0 :]
+            out.update({v.name: (bool(x) if t == "Boolean" else x) for v, x in zip(vs, got)})
+        return out
+
+    same, steps = True, grid(0.0, 0.12)
+    for t, dt in steps[:60]:
+        h.step(s, t, dt)
+        n0 = calls["n"]
+        a = read(False)
+        from_copy = calls["n"] == n0
+        same = same and from_copy and a == read(True)
+    st = s.getFMUstate()
+    saved = read(True)
+    for t, dt in steps[60:]:
+        h.step(s, t, dt)
+    s.setFMUstate(st)
+    n0 = calls["n"]
+    restored = read(False)
+    after_restore_python = calls["n"] > n0  # (no step since: Python answers)
+    h.set(s, {"rotor.speed": float("nan")})
+    t, dt = steps[60]
+    status = h.step(s, t, dt)
+    after_discard, python_after_discard = read(False), read(True)
+    # (a restored state's outputs are computed from the state, the step's by the compiled step:
+    # the same to round-off)
+    close = all(
+        math.isclose(float(restored[k]), float(saved[k]), rel_tol=1e-12, abs_tol=1e-15) for k in saved
+    )
+    return {
+        "same_each_step": same,
+        "restored": close,
+        "after_restore_python": after_restore_python,
+        "discard_status": status,
+        "after_discard": after_discard == restored and python_after_discard == restored,
+    }
+
+
 JOBS = {name[4:]: fn for name, fn in globals().items() if name.startswith("job_")}
 
 

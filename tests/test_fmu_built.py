@@ -248,6 +248,16 @@ def test_get_set_and_serialised_state_are_bit_identical(fmu_path):
     assert r["ref"]["droopStop.contacts"] >= 2  # the saved window spans contacts
 
 
+def test_the_guard_answers_output_gets_from_the_models_copy(fmu_path):
+    """After each step the guard answers gets of outputs only from the copy the model handed it
+    (no crossing into Python), with Python's own values; a restored state and a discarded step
+    invalidate it, and their outputs are the restored ones."""
+    r = run_job("output_copy", fmu=str(fmu_path), start_values={"init.hingeAngle": 9.7 * DEG})
+    assert r["same_each_step"]
+    assert r["restored"] and r["after_restore_python"]
+    assert r["discard_status"] == 2 and r["after_discard"]
+
+
 def test_three_instances_stepping_alternately_are_independent(fmu_path):
     r = run_job("instances", fmu=str(fmu_path), angles=[2.6 * DEG, 5.2 * DEG, 9.7 * DEG])
     assert r["together"] == r["alone"]

@@ -33,6 +33,9 @@
  *     otherwise); the guard applies the host's switch and categories (warnings and worse always pass),
  *     never passes a NULL category, and never hands the host a message as a printf format.
  *  9. NULL or unknown component pointers and NULL arrays are refused.
+ * 10. Not a defect, a cost: each call into Python costs a few microseconds.  Gets of outputs only
+ *     are answered from the copy the model hands over at the end of its step (see "outputs
+ *     answered here").
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -126,6 +129,10 @@ typedef struct Guard {
     double stop_time;
     fmi2Status worst; /* worst status logged by the model during the current call */
     char error[768];  /* why the instance is in the error state */
+    /* the outputs the model handed over during its last step (droopstop_guard_publish), in the
+     * order of OUT_VR; valid until the next call that is not a get (see "outputs answered here") */
+    int published, copy_valid;
+    double outputs[N_VARS];
 } Guard;
 
 static Guard *registry;
@@ -227,7 +234,8 @@ static void no_logger(fmi2ComponentEnvironment e, fmi2String i, fmi2Status s, fm
                           "is accepted", fn);                                                              \
         return fmi2Fatal;                                                                                  \
     }                                                                                                      \
-    if (!(g->state & (allowed))) return refuse_state(g, fn);
+    if (!(g->state & (allowed))) return refuse_state(g, fn);                                           \
+    if (strncmp(fn, "fmi2Get", 7)) g->copy_valid = 0; /* any call but a get may change the outputs */
 
 static fmi2Status refuse_state(Guard *g, const char *fn) {
     if (g->state == S_ERROR)
@@ -440,6 +448,68 @@ static const char *bad_envelope(const unsigned char *b, size_t n) {
     return NULL;
 }
 
+/* ------------------------------------------------------------------ outputs answered here
+ * A master reads the outputs after every step: FMPy makes fmi2GetReal, fmi2GetInteger and
+ * fmi2GetBoolean calls, each a crossing into Python through pythonfmu (a few us, as much as the
+ * step's own arithmetic).  So the Python slave hands all its outputs to the guard at the end of
+ * each successful step (droopstop_guard_publish, called from its do_step, in the thread of this
+ * fmi2DoStep), and gets of outputs only are answered from that copy until the next call that is
+ * not a get (a set, a step, a state restored, a reset ...), which invalidates it.  Everything
+ * else, and every get before the first such step, goes to pythonfmu as before. */
+static int OUT_SLOT[N_VARS]; /* GUARD_VARS index -> position in the copy, -1: not an output */
+static unsigned OUT_VR[N_VARS];
+static size_t N_OUT;
+static pthread_once_t slots_once = PTHREAD_ONCE_INIT;
+static __thread Guard *stepping; /* the instance whose fmi2DoStep this thread is in */
+
+static void make_slots(void) {
+    for (size_t i = 0; i < N_VARS; i++) {
+        OUT_SLOT[i] = -1;
+        if (GUARD_VARS[i].causality == C_OUTPUT && GUARD_VARS[i].type != T_STRING) {
+            OUT_SLOT[i] = (int)N_OUT;
+            OUT_VR[N_OUT++] = GUARD_VARS[i].vr;
+        }
+    }
+}
+
+/* the outputs the copy holds, in order: their count, and the value reference of the i-th (by
+ * value reference, as GUARD_VARS is sorted) */
+size_t droopstop_guard_output_count(void) {
+    pthread_once(&slots_once, make_slots);
+    return N_OUT;
+}
+
+long droopstop_guard_output_vr(size_t i) {
+    pthread_once(&slots_once, make_slots);
+    return i < N_OUT ? (long)OUT_VR[i] : -1;
+}
+
+/* the model's outputs after its step (n = droopstop_guard_output_count values, in that order;
+ * Booleans 0 or 1), during a step of this thread: 1 when taken, 0 (nothing changes) otherwise */
+int droopstop_guard_publish(const double *values, size_t n) {
+    Guard *g = stepping;
+    if (!g || !values || n != N_OUT) return 0;
+    memcpy(g->outputs, values, n * sizeof *values);
+    g->published = 1;
+    return 1;
+}
+
+static int from_copy(Guard *g, const fmi2ValueReference vr[], size_t nvr, void *value, int type) {
+    if (!g->copy_valid || type == T_STRING) return 0;
+    for (size_t i = 0; i < nvr; i++)
+        if (OUT_SLOT[variable(vr[i]) - GUARD_VARS] < 0) return 0; /* (checked references) */
+    for (size_t i = 0; i < nvr; i++) {
+        double x = g->outputs[OUT_SLOT[variable(vr[i]) - GUARD_VARS]];
+        if (type == T_REAL)
+            ((fmi2Real *)value)[i] = x;
+        else if (type == T_INTEGER)
+            ((fmi2Integer *)value)[i] = (fmi2Integer)x;
+        else
+            ((fmi2Boolean *)value)[i] = x != 0.0 ? fmi2True : fmi2False;
+    }
+    return 1;
+}
+
 /* ================================================================== the FMI functions */
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -602,6 +672,7 @@ fmi2Status fmi2Reset(fmi2Component c) {
     fmi2Status fn(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, T value[]) {                   \
         ENTER(#fn, S_INIT | S_STEP | S_TERMINATED | S_ERROR)                                                 \
         if (!check_references(g, #fn, vr, nvr, value, type, 0)) return fmi2Error;                           \
+        if (nvr && from_copy(g, vr, nvr, (void *)value, type)) return fmi2OK;                               \
         return nvr ? CALL(fn, vr, nvr, value) : fmi2OK;                                                      \
     }
 GET(fmi2GetReal, fmi2Real, T_REAL)
@@ -650,7 +721,14 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     }
     /* a step the model refuses or fails comes back as fmi2Discard with the state rolled back: the
      * instance stays usable and a master may retry with another step */
-    return CALL(fmi2DoStep, t, h, noSetFMUStatePriorToCurrentPoint);
+    pthread_once(&slots_once, make_slots);
+    Guard *outer = stepping;
+    stepping = g;
+    g->published = 0;
+    fmi2Status s = CALL(fmi2DoStep, t, h, noSetFMUStatePriorToCurrentPoint);
+    stepping = outer;
+    g->copy_valid = s <= fmi2Warning && g->published && g->state == S_STEP;
+    return s;
 }
 
 /* ------------------------------------------------------------------ FMU states */
