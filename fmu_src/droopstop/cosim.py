@@ -355,21 +355,24 @@ class BladeCoSim:
         return self.solver.t
 
     def _check_inputs(self) -> str | None:
-        """None when every input is a finite number in its range (then ``self._u`` holds them all as
-        floats, a list in INPUTS order), else the reason for the first that is not."""
+        """None when every input is a finite number in its range (then ``self._u`` holds them all,
+        a list in INPUTS order), else the reason for the first that is not."""
         inputs = self.inputs
+        u = list(_GET_INPUTS(inputs))
         try:
-            # as Python floats, compared by map (a master sets every input before every step: this
-            # runs at every step, and numpy's array round trip costs more for 46 numbers)
-            u = list(map(float, _GET_INPUTS(inputs)))
-            fine = all(map(_le, _LO_LIST, u)) and all(map(_le, u, _HI_LIST))  # NaN compares False
-        except (TypeError, ValueError):
+            # compared by map as they are (a master sets every input before every step: this runs
+            # at every step, and converting 46 numbers first costs more than comparing them): the
+            # floats an FMU master sets, and any number, compare with the bounds; NaN compares
+            # False, and what is not a number raises
+            fine = all(map(_le, _LO_LIST, u)) and all(map(_le, u, _HI_LIST))
+        except TypeError:
             fine = False
         if not fine:
             for spec in INPUTS:
                 why = spec.check(inputs[spec.name])
                 if why:
                     return why
+            u = [float(x) for x in u]  # (each passed its check: a real number in its range)
         self._u = u
         omega = float(u[0])
         if omega > 2.0 * self.nominal_speed:
@@ -441,6 +444,9 @@ class BladeCoSim:
         master that reads few outputs, or none on some steps, does not pay for the others)."""
         events = self.solver.events
         seen, droop_contacts, last = self._count
+        if seen == len(events):  # (most steps: no new event)
+            self._outputs = None
+            return
         if seen > len(events):  # rolled back or restored: count again
             seen, droop_contacts, last = 0, 0, -1.0
         for e in events[seen:]:
