@@ -151,3 +151,29 @@ def test_the_outputs_have_one_definition_keyed_by_name(reference_kernel):
     # the unit writes no output by its FMI name outside the table
     src = inspect.getsource(cosim)
     assert src.count('"tip.deflection"') == 0 and src.count('"energy.mechanical"') == 0
+
+
+def test_the_compiled_steps_record_by_position_is_the_record_by_key(engine):
+    """BladeCoSim reads the compiled step's output array by position (droopstop.kernel.RECORD, the
+    builder generated from fmi_outputs' table): the same outputs, in the same order, as the record
+    by key (KernelStep.outputs and fmi_outputs), at every point the kernel's step left, through an
+    engagement with contacts and rotor-speed levels."""
+    from droopstop.cosim import fmi_outputs
+
+    engine("compiled")
+    core = BladeCoSim.create({"blade.preset": "h46_blade", "init.mode": "rest", "aero.enabled": True})
+    kern, nr = core.run.kernel, core.nominal_speed
+    compared = 0
+    for k in range(1500):
+        core.set_inputs({"rotor.speed": 0.3 * nr * k / 1500, "wind.u": 20.6, "blade.pitch": 0.052})
+        assert core.do_step(k * 0.005, (k + 1) * 0.005 - k * 0.005)[0]
+        if not kern.current:
+            continue
+        by_position = core.outputs
+        record = kern.outputs()
+        record["dissipated"], record["impact_loss"], record["external_work"] = core.solver._books()
+        _, contacts, last = core._count
+        by_key = fmi_outputs(record, core.solver.contact, contacts, last, core.psi, core.system.config, False)
+        assert list(by_position.items()) == list(by_key.items()), k
+        compared += 1
+    assert compared > 1400

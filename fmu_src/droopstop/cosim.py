@@ -33,6 +33,7 @@ from . import __version__
 from . import variables as _variables
 from .build import build_unit
 from .dynamics import DROOP, FLAP, ImpactSystem
+from .kernel import RECORD
 from .kernel import status as kernel_status
 from .methods import METHODS, get_method
 from .presets import get_preset, rotor_defaults, stop_angles
@@ -171,26 +172,39 @@ _OWN = (
 )
 
 
-def _record_builder():
-    """``build(record, own) -> {FMI name: value}`` in the order of OUTPUTS, from _FROM_RECORD: one
-    dict display, generated once (a loop over the 20 outputs costs 3 us at every step)."""
+def _by_key(key: str, index) -> str:
+    return f"record[{key!r}]" if index is None else f"record[{key!r}][{index}]"
+
+
+def _by_position(key: str, index) -> str:
+    # the compiled step's record (droopstop.kernel.RECORD: its positions in KernelStep's output
+    # array) and the energy books (dissipated, impact_loss, external_work)
+    from .kernel import RECORD
+
+    books = ("dissipated", "impact_loss", "external_work")
+    if key in books:
+        return f"books[{books.index(key)}]"
+    return f"record[{RECORD[key] + (index or 0)}]"
+
+
+def _record_builder(source=_by_key):
+    """``build(record, own[, books]) -> {FMI name: value}`` in the order of OUTPUTS, from
+    _FROM_RECORD: one dict display, generated once (a loop over the 20 outputs costs 3 us at every
+    step).  ``source(key, index)`` is the expression of a record entry: by key in the library's
+    record (a dict), or by position in the compiled step's output array."""
     assert sorted(n for n, k, _ in _FROM_RECORD if k is None) == sorted(_OWN)
     items = []
     for name, key, index in _FROM_RECORD:
-        if key is None:
-            value = f"own[{_OWN.index(name)}]"
-        elif index is None:
-            value = f"record[{key!r}]"
-        else:
-            value = f"record[{key!r}][{index}]"
+        value = f"own[{_OWN.index(name)}]" if key is None else source(key, index)
         items.append(f"{name!r}: {value}")
-    code = "def build(record, own):\n    return {" + ", ".join(items) + "}\n"
+    code = "def build(record, own, books=None):\n    return {" + ", ".join(items) + "}\n"
     scope = {}
     exec(compile(code, "<droopstop.cosim output record>", "exec"), scope)  # noqa: S102 - our own table
     return scope["build"]
 
 
 _BUILD_RECORD = _record_builder()
+_BUILD_FROM_KERNEL = _record_builder(_by_position)
 _TWO_PI = 2 * math.pi
 
 
@@ -200,9 +214,14 @@ def fmi_outputs(record: dict, status: int, droop_contacts: int, last_contact: fl
     the unit's own state: contact status, droop-stop contacts and the time of the last [s], the
     unwrapped azimuth [rad], the configuration and whether the flap stop is enabled.  The one place
     the record is written."""
-    moment = record["stop_moment"]
+    own = _own(record["stop_moment"], status, droop_contacts, last_contact, psi, config, flap_stop)
+    return _BUILD_RECORD(record, own)
+
+
+def _own(moment, status, droop_contacts, last_contact, psi, config, flap_stop) -> tuple:
+    """The unit's own outputs (_OWN's order) from the stop moment of the record and its state."""
     droop, flap = status == DROOP, status == FLAP
-    own = (
+    return (
         droop,
         moment if droop else 0.0,
         droop_contacts,
@@ -213,7 +232,6 @@ def fmi_outputs(record: dict, status: int, droop_contacts: int, last_contact: fl
         not config.droop,
         not (flap_stop and config.flap),
     )
-    return _BUILD_RECORD(record, own)
 
 
 _le = operator.le
@@ -474,9 +492,16 @@ class BladeCoSim:
         solver = self.solver
         diss, loss, work = solver._books()
         st = solver.contact
+        _, droop_contacts, last = self._count
+        kernel = self.run.kernel
+        if kernel is not None and kernel.current:
+            # the compiled step's record read by position (the same values as by key, one dict
+            # fewer at every step: fmi_outputs' table, generated for that array)
+            o, system = kernel.record, self.system
+            own = _own(o[RECORD["stop_moment"]], st, droop_contacts, last, self.psi, system.config, system.flap_stop)
+            return _BUILD_FROM_KERNEL(o, own, (float(diss), float(loss), float(work)))
         y = self.run.point_outputs()
         y["dissipated"], y["impact_loss"], y["external_work"] = float(diss), float(loss), float(work)
-        _, droop_contacts, last = self._count
         return fmi_outputs(y, st, droop_contacts, last, self.psi, self.system.config, self.system.flap_stop)
 
     # ------------------------------------------------------------------ state

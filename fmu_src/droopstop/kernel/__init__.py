@@ -61,7 +61,9 @@ from ..shared import lookup
 from ..solvers.base import RUNNING
 from ..threads import single
 
-__all__ = ["load", "status", "KernelStep", "Locator", "locator", "SOURCE", "library_name", "compile_to", "reset"]
+__all__ = [
+    "load", "status", "KernelStep", "Locator", "locator", "SOURCE", "library_name", "compile_to", "reset", "RECORD",
+]  # fmt: skip
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
@@ -69,6 +71,18 @@ VERSION = 9
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
+#: where each entry of the library's record of a point (ImpactSystem.outputs' keys) is in the
+#: output array ds_step writes (step.c; the strains from "strain" on, one per gauge)
+RECORD = {
+    "hinge_angle": 0,
+    "tip_deflection": 1,
+    "tip_velocity": 2,
+    "hinge_rate": 3,
+    "stop_moment": 4,
+    "mechanical": 5,
+    "root_moment": 6,
+    "strain": NOUT,
+}
 
 # the plan's arrays as plain addresses (c_void_p fields take an int; a typed pointer field needs
 # a ctypes cast, 2 us each, a quarter of a plan's cost at every rotor-speed level)
@@ -758,20 +772,17 @@ class KernelStep:
         o = self._out
         return o[0], o[1], o[2], o[3], o[5]
 
+    @property
+    def record(self):
+        """The output array of the last step the kernel took (floats by position: :data:`RECORD`)."""
+        return self._out
+
     def outputs(self) -> dict:
         """The outputs of the last step the kernel took (ImpactSystem.outputs' names)."""
         o = self._out
-        ng = len(o) - NOUT
-        return {
-            "hinge_angle": o[0],
-            "tip_deflection": o[1],
-            "tip_velocity": o[2],
-            "hinge_rate": o[3],
-            "stop_moment": o[4],
-            "mechanical": o[5],
-            "root_moment": o[6],
-            "strain": o[NOUT : NOUT + ng],
-        }
+        got = {key: o[i] for key, i in RECORD.items() if key != "strain"}
+        got["strain"] = o[NOUT : len(o)]
+        return got
 
 
 # ---------------------------------------------------------------------------------- event location
