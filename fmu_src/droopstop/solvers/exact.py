@@ -277,18 +277,24 @@ class ExactModalSolver(ImpactSolver):
     def _segment_energy(self, s_end, evaluated=None):
         """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity;
         ``evaluated`` is ``self._eval([0, s_end], integral=True)`` if the caller has it already."""
-        ph = self.system.phases[self.contact]
         q, qd, iq = self._eval([0.0, s_end], integral=True) if evaluated is None else evaluated
-        fe0 = self.f0 - ph.f  # external part of the load at the segment start
-        f1 = self.f1
-        q0, q1, v0, v1 = q[0], q[1], qd[0], qd[1]
+        diss, work = self._energy_terms(np.array([[s_end]]), q, qd, iq)
+        return float(np.sum(diss[0])), float(np.sum(work[0]))
+
+    def _energy_terms(self, ends, q, qd, iq):
+        """Per mode, the dissipation and the external work over [tau, tau + s] for the segment ends
+        ``ends`` (k, 1) [s], from the closed form's rows q, qd, iq (k + 1, m) at s = 0 and at them:
+        arrays (k, m) (each row's arithmetic is the same for one end or many)."""
+        ph = self.system.phases[self.contact]
+        fe0, f1 = self.f0 - ph.f, self.f1  # (the external part of the load at the segment start)
+        q0, v0, Q, V, IQ = q[0], qd[0], q[1:], qd[1:], iq[1:]
         w2 = ph.omega**2
-        f_end = self.f0 + f1 * s_end
+        f_end = self.f0 + f1 * ends
         # c int q'^2 = -[1/2 q'^2 + 1/2 w^2 q^2] + [f q] - f1 int q
-        diss = -(0.5 * (v1**2 - v0**2) + 0.5 * w2 * (q1**2 - q0**2)) + (f_end * q1 - self.f0 * q0) - f1 * iq[1]
+        diss = -(0.5 * (V**2 - v0**2) + 0.5 * w2 * (Q**2 - q0**2)) + (f_end * Q - self.f0 * q0) - f1 * IQ
         # external work int f_ext q' = [f_ext q] - f1 int q
-        work = ((fe0 + f1 * s_end) * q1 - fe0 * q0) - f1 * iq[1]
-        return float(np.sum(diss)), float(np.sum(work))
+        work = ((fe0 + f1 * ends) * Q - fe0 * q0) - f1 * IQ
+        return diss, work
 
     # ------------------------------------------------------------------ event search
     def _event_load(self, ev) -> tuple[float, float]:
@@ -578,16 +584,10 @@ class ExactModalSolver(ImpactSolver):
 
     def _snapshots(self, times: list) -> list:
         """Snapshots at ``times`` [s] in the current segment (each as :meth:`snapshot` there)."""
-        ph = self.system.phases[self.contact]
         s = np.array([0.0] + [tk - self.tau for tk in times])
         q, qd, iq = self._eval(s, integral=True)
-        # _segment_energy's sums, row by row (broadcasting changes no element's arithmetic)
-        fe0, f1 = self.f0 - ph.f, self.f1
-        q0, v0, Q, V, IQ = q[0], qd[0], q[1:], qd[1:], iq[1:]
-        w2, sc = ph.omega**2, s[1:, None]
-        f_end = self.f0 + f1 * sc
-        diss = -(0.5 * (V**2 - v0**2) + 0.5 * w2 * (Q**2 - q0**2)) + (f_end * Q - self.f0 * q0) - f1 * IQ
-        work = ((fe0 + f1 * sc) * Q - fe0 * q0) - f1 * IQ
+        diss, work = self._energy_terms(s[1:, None], q, qd, iq)  # (_segment_energy's, row by row)
+        Q, V = q[1:], qd[1:]
         out = []
         for k, tk in enumerate(times):
             self.t = tk
