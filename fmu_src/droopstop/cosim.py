@@ -179,8 +179,6 @@ def _by_key(key: str, index) -> str:
 def _by_position(key: str, index) -> str:
     # the compiled step's record (droopstop.kernel.RECORD: its positions in KernelStep's output
     # array) and the energy books (dissipated, impact_loss, external_work)
-    from .kernel import RECORD
-
     books = ("dissipated", "impact_loss", "external_work")
     if key in books:
         return f"books[{books.index(key)}]"

@@ -207,24 +207,13 @@ class RotorRun:
         rows = [self._row()]
         append = rows.append
         status, message = "finished", ""
-        kernel = self.kernel
-        step = kernel.step if kernel is not None else None
-        record = kernel.row if kernel is not None else None
+        step = self.kernel.step if self.kernel is not None else None
         for k in range(n):
             t = t0 + k * dt
             t_next = min(t0 + (k + 1) * dt, t_end)
             inp = inputs(t)
-            if step is not None and step(t_next, inp):
-                if not kernel.current:  # (an interval with an event: the reference's outputs)
-                    append(self._row())
-                    continue
-                # the compiled step's record (as _row reads it), without the calls around it
-                beta, tip, tip_rate, beta_rate, mech = record()
-                diss, loss, work = solver._books()
-                append((
-                    solver.t, beta, tip, tip_rate, beta_rate, solver.contact, self.psi, system.config.omega, mech,
-                    diss, loss, work,
-                ))  # fmt: skip
+            if step is not None and step(t_next, inp):  # (advance's compiled step, without its call)
+                append(self._row())
                 continue
             ok, msg = self._advance_reference(t_next, inp)
             if not ok:

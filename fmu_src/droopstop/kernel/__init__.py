@@ -575,6 +575,8 @@ class KernelStep:
         x, v = solver._state_xv()
         w = system.physical(solver.contact, x, v)[0]
         model = system.model
+        # (BladeModel.centrifugal_energy's potential, 1/2 Omega^2 w^T K_G w, at the two speeds in one
+        # product: its einsum, twice, costs 1 % of a run-up)
         work = 0.5 * (config.omega * config.omega - old.omega * old.omega) * float(w @ (model.K_G @ w))
         system.set_config(config)
         solver.external_work += work
@@ -635,19 +637,8 @@ class KernelStep:
             # step k + 1 may hold an event: the k steps, then the rest of the interval with the
             # reference's single steps where an event may be, the kernel's steps between (_rest)
             return self._rest(t0, t_end, n0, h, k, at, z1_addr, size, has_load, omega)
-        # (_commit, inline: this runs at every communication step)
-        slab, end = self._slab, at + size
-        self._slab_used = end + N
-        self._z_addr = z1_addr
-        solver.z = self._z_out = slab[at:end]
-        books = self._books
-        solver.dissipated += books[0]
-        solver.n_steps += n0
-        if has_load:
-            solver.external_work += books[1]
-            solver.f_held = slab[end : end + N]
-            if solver._held_gen:
-                solver._held_gen = {}
+        self._commit(at, z1_addr, size, n0, has_load)
+        self._z_out = solver.z
         solver._h_last = h
         solver.t = t_end
         self.run.psi += omega * (t_end - t0)
@@ -868,11 +859,9 @@ class Locator:
         1 to 40 terms and matrices of up to 64 x 49 stored by rows and by columns (they do wherever
         this was measured: the same OpenBLAS kernels).  When they do not, the located events and the
         blocks agree with the reference to round-off only (logged once; the tests then check that)."""
-        st = _LocPhase()
-        st.ddot, st.dgemv = self._fns[3], self._fns[4]
         rng = np.random.default_rng(15)
         pairs = [(rng.standard_normal(k), rng.standard_normal(k)) for k in range(1, 41) for _ in range(4)]
-        at = ctypes.addressof(st)
+        at = self._fns_addr
         same = all(lib.ds_dot(at, _addr(a), _addr(b), len(a)) == float(a @ b) for a, b in pairs)
         # and gemv, for matrices stored by rows and by columns, at both 16-byte alignments of x
         for rows, cols in ((1, 1), (1, 3), (1, 8), (2, 1), (3, 4), (4, 4), (7, 7), (12, 4), (21, 7), (26, 12),
@@ -941,10 +930,9 @@ class Locator:
             fields["c_diag"] = _ptr(own[-1])
         else:
             for name in ("M", "C", "K"):
-                a = getattr(ph, name)
-                fortran = a.flags.f_contiguous and not a.flags.c_contiguous and a.dtype == np.float64
-                own.append(a if fortran else _c(a))
-                fields[name], orders[f"{name}_f"] = _ptr(own[-1]), int(fortran)
+                a, fortran = _stored(getattr(ph, name))
+                own.append(a)
+                fields[name], orders[f"{name}_f"] = _ptr(a), fortran
         rows = (ctypes.c_void_p * len(ph.events or [0]))(*(_ptr(a) for a in own[: max(1, len(ph.events))]))
         fields["E"] = ctypes.addressof(rows)
         ints = {
@@ -980,9 +968,8 @@ class Locator:
         for a in (ph.M, ph.C, ph.K):  # (read element by element: any layout, flagged)
             if a.dtype != np.float64 or a.shape != (n, n):
                 return None
-            fortran = a.flags.f_contiguous and not a.flags.c_contiguous
-            a = a if fortran or a.flags.c_contiguous else _c(a)
-            mats += [_addr(a), int(fortran)]
+            a, fortran = _stored(a)
+            mats += [_addr(a), fortran]
         A, B, c = np.empty((3 * n, 3 * n)), np.empty((3 * n, n), order="F"), np.empty(3 * n)
         work, ipiv = np.empty(5 * n * n + 8), np.empty(max(1, n), np.intc)
         args = (_addr(f), _addr(A), _addr(B), _addr(c), _addr(work), _addr(ipiv))
@@ -1019,7 +1006,6 @@ class Locator:
         if k < 0:
             return None
         return ph.events[k], float(work[3 * n]), work[: 3 * n], None
-
 
     def _block_operands(self, solver, ph, P, S, Q, B, g):
         """(phase struct, whether B is stored by columns, z0) for ds_block/ds_blocks, or None where
@@ -1071,7 +1057,6 @@ class Locator:
         )  # fmt: skip
         return None if j < 0 else (Z, j, sd[:j])
 
-
     def blocks(self, solver, ph, h: float, k: int, total: int, block: int, marks, P, S, Q, B, g):
         """NewmarkSolver.advance_through's run of event-free blocks from step k of ``total`` (ds_blocks:
         the reference's _block one after another, compiled): (steps taken, snapshots as rows of x,
@@ -1113,6 +1098,14 @@ class Locator:
 def _rows(a) -> bool:
     """A float64 array stored by rows (the layout step.c reads)."""
     return a.dtype == np.float64 and a.flags.c_contiguous
+
+
+def _stored(a) -> tuple:
+    """(the matrix as step.c reads it, 1 if that is by columns else 0): a float64 matrix stored by
+    columns as it is (its own array), any other as a float64 array stored by rows (itself when it
+    is one)."""
+    fortran = a.dtype == np.float64 and a.flags.f_contiguous and not a.flags.c_contiguous
+    return (a, 1) if fortran else (_c(a), 0)
 
 
 def locator():
