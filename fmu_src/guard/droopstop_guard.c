@@ -494,12 +494,14 @@ int droopstop_guard_publish(const double *values, size_t n) {
     return 1;
 }
 
+/* the values of references already checked; 0 (the model answers, overwriting any written) when
+ * one of them is not an output */
 static int from_copy(Guard *g, const fmi2ValueReference vr[], size_t nvr, void *value, int type) {
     if (!g->copy_valid || type == T_STRING) return 0;
-    for (size_t i = 0; i < nvr; i++)
-        if (OUT_SLOT[variable(vr[i]) - GUARD_VARS] < 0) return 0; /* (checked references) */
     for (size_t i = 0; i < nvr; i++) {
-        double x = g->outputs[OUT_SLOT[variable(vr[i]) - GUARD_VARS]];
+        int k = OUT_SLOT[variable(vr[i]) - GUARD_VARS];
+        if (k < 0) return 0;
+        double x = g->outputs[k];
         if (type == T_REAL)
             ((fmi2Real *)value)[i] = x;
         else if (type == T_INTEGER)
