@@ -74,16 +74,10 @@ def pytest_report_header(config):
 
 # ---------------------------------------------------------------------------- the compiled step
 @pytest.fixture
-def reference_kernel(monkeypatch):
+def reference_kernel(engine):
     """Run the numpy reference path (DROOPSTOP_KERNEL=reference) for the objects built in the test:
     for tests of the reference's own internals (which the compiled step short-cuts)."""
-    import droopstop.kernel as kernel
-
-    monkeypatch.setenv("DROOPSTOP_KERNEL", "reference")
-    kernel.reset()
-    yield
-    monkeypatch.delenv("DROOPSTOP_KERNEL", raising=False)
-    kernel.reset()
+    engine("reference")
 
 
 @pytest.fixture
