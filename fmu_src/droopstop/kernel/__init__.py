@@ -47,6 +47,7 @@ import ctypes
 import hashlib
 import logging
 import math
+import operator
 import os
 import platform
 import shutil
@@ -83,6 +84,10 @@ RECORD = {
     "root_moment": 6,
     "strain": NOUT,
 }
+#: the entries of a RotorRun history's row (KernelStep.row)
+_ROW = operator.itemgetter(
+    *(RECORD[k] for k in ("hinge_angle", "tip_deflection", "tip_velocity", "hinge_rate", "mechanical"))
+)
 
 # the plan's arrays as plain addresses (c_void_p fields take an int; a typed pointer field needs
 # a ctypes cast, 2 us each, a quarter of a plan's cost at every rotor-speed level)
@@ -760,8 +765,7 @@ class KernelStep:
     def row(self) -> tuple:
         """(hinge angle, tip deflection, tip velocity, hinge rate, mechanical energy) of the last
         step the kernel took: the entries of :meth:`outputs` a RotorRun history records."""
-        o = self._out
-        return o[0], o[1], o[2], o[3], o[5]
+        return _ROW(self._out)
 
     @property
     def record(self):
