@@ -198,7 +198,8 @@ class RotorRun:
 
     def history(self, t_end: float, dt: float, inputs) -> RotorHistory:
         """Run to ``t_end`` [s] in intervals of ``dt`` [s] with ``inputs(t) -> RotorInputs`` evaluated at
-        each interval's start; a failure ends the run (the history up to it is kept)."""
+        each interval's start; a failure ends the run (the history up to it is kept).  BLAS runs on one
+        thread throughout (droopstop.threads.single), the calls of ``inputs`` included."""
         if not (math.isfinite(dt) and dt > 0 and math.isfinite(t_end)):
             raise ValueError(f"need a finite t_end and dt > 0, got t_end = {t_end!r} s, dt = {dt!r} s")
         solver, system = self.unit.solver, self.unit.system
@@ -208,18 +209,21 @@ class RotorRun:
         append = rows.append
         status, message = "finished", ""
         step = self.kernel.step if self.kernel is not None else None
-        for k in range(n):
-            t = t0 + k * dt
-            t_next = min(t0 + (k + 1) * dt, t_end)
-            inp = inputs(t)
-            if step is not None and step(t_next, inp):  # (advance's compiled step, without its call)
+        # one BLAS thread for the whole run, as for each of its steps (droopstop.threads): opened
+        # once here, the steps' own single() cost nothing
+        with single():
+            for k in range(n):
+                t = t0 + k * dt
+                t_next = min(t0 + (k + 1) * dt, t_end)
+                inp = inputs(t)
+                if step is not None and step(t_next, inp):  # (advance's compiled step, without its call)
+                    append(self._row())
+                    continue
+                ok, msg = self._advance_reference(t_next, inp)
+                if not ok:
+                    status, message = "failed", msg
+                    break
                 append(self._row())
-                continue
-            ok, msg = self._advance_reference(t_next, inp)
-            if not ok:
-                status, message = "failed", msg
-                break
-            append(self._row())
         cols = {name: np.array(col) for name, col in zip(RotorHistory.COLUMNS, zip(*rows))}
         return RotorHistory(cols, list(solver.events), status, message, system.model.blade.length)
 

@@ -4,9 +4,12 @@ OpenBLAS runs a factorisation or a product of a 24 x 24 matrix on every core it 
 whose other core is busy, its threads wait for each other and a call costs 10-100x its arithmetic
 (measured here: a 15 s engagement with 6 modes, 0.32 s with one BLAS thread, 0.92 s with two while
 another process ran; scipy's lu_solve 0.5 ms per call instead of 5 us).  :func:`single` limits the
-BLAS of this process to one thread while droopstop builds or solves, through threadpoolctl (one
-controller, 8 us per use; a single() inside another costs nothing), and restores the caller's
-setting afterwards.  Without threadpoolctl (an FMU host that lacks it) it does nothing.
+BLAS of this process to one thread while droopstop builds or solves, through threadpoolctl's
+controllers of the BLAS libraries loaded (found once; each use reads and sets their thread counts,
+about 2 us, where threadpoolctl's own ``limit`` gathers every library's information first, 11 us),
+and restores the caller's setting afterwards.  A single() inside another costs nothing, so a whole
+run opens one (RotorRun.history, a solver's advance_through).  Without threadpoolctl (an FMU host
+that lacks it) it does nothing.
 """
 
 from __future__ import annotations
@@ -30,7 +33,8 @@ def single():
         try:
             from threadpoolctl import ThreadpoolController
 
-            _CONTROLLER = ThreadpoolController()
+            # (the BLAS libraries loaded by now: numpy's and scipy's, which droopstop imports first)
+            _CONTROLLER = [c for c in ThreadpoolController().lib_controllers if c.user_api == "blas"]
         except Exception:  # noqa: BLE001 - absent or broken: run with the process's own setting
             _CONTROLLER = False
     if _CONTROLLER is False or getattr(_OPEN, "depth", 0):
@@ -39,14 +43,22 @@ def single():
 
 
 class _Limited:
-    """One BLAS thread while open (threadpoolctl's limit), counted per thread."""
+    """One BLAS thread while open (each library's controller: threadpoolctl's set_num_threads, which
+    leaves a pool another thread controls alone), counted per thread."""
 
     def __enter__(self):
-        self._limit = _CONTROLLER.limit(limits=1, user_api="blas")  # applied when made
+        changed = []
+        for c in _CONTROLLER:
+            n = c.get_num_threads()
+            if n is not None and n != 1:
+                c.set_num_threads(1)
+                changed.append((c, n))
+        self._changed = changed
         _OPEN.depth = getattr(_OPEN, "depth", 0) + 1
         return self
 
     def __exit__(self, *exc):
         _OPEN.depth -= 1
-        self._limit.__exit__(*exc)  # restores the caller's setting
+        for c, n in self._changed:  # the caller's setting back
+            c.set_num_threads(n)
         return False
