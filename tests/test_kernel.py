@@ -148,6 +148,55 @@ def test_a_new_speed_level_is_taken_by_the_kernel_and_a_declined_one_changes_not
     assert c.do_step(t, 0.005)[0] and system.config != config  # the reference takes it
 
 
+def test_the_parked_output_operators_and_the_speed_terms_are_the_levels_to_round_off(engine):
+    """ImpactSystem.static_output_ops (the kernel's plans: once per status) with what a rotor speed
+    adds, KT_0 + Omega^2 G, the row + Omega^2 g and oKo_0 + Omega^2 oGo, are the level's own output
+    operators (_output_ops) to round-off, in each status and at speeds up to 110 %NR; and the
+    kernel's outputs at such a level are the reference's outputs of the same state."""
+    engine("compiled")
+    c = _engaging()
+    system, solver, nr = c.system, c.solver, c.nominal_speed
+    for status in system.phases.statuses:
+        for frac in (0.0, 0.05, 0.3, 1.1):
+            system.set_config(Config(frac * nr, True, True))
+            ph = system.phases[status]
+            st, lv = system.static_output_ops(ph), system._output_ops(status)
+            n, nl, w2 = ph.n, lv["nl"], system.config.omega**2
+            KT0, KT = st["L"][nl : nl + n, :n], lv["L"][nl : nl + n, :n]
+            # round-off of the products: relative to the sums of the terms' magnitudes (K_h o nearly
+            # cancels: the rigid rotation to the stop strains only the hinge's spring)
+            aT, ao = np.abs(ph.T), np.abs(ph.o)
+            aK = np.abs(system.model.K_h) + w2 * np.abs(system.model.K_G)
+            tol = 1e-13 * (aT.T @ aK @ aT).max()
+            assert np.abs(KT0 + w2 * st["G"] - KT).max() <= tol, (status, frac)
+            row = 3 + lv["ng"]
+            got = st["L"][row, :n] + w2 * st["g"]
+            assert np.abs(got - lv["L"][row, :n]).max() <= 1e-13 * max((aT.T @ (aK @ ao)).max(), 1e-300)
+            assert abs(st["oKo"] + w2 * st["oGo"] - lv["oKo"]) <= 1e-13 * max(ao @ aK @ ao, 1e-300)
+            # what the speed does not change: every other row (the reaction's, of the level, is
+            # Phase.reaction's in the kernel's plan), the offsets but the reaction's
+            speed = {row, *range(nl, nl + n)} | ({nl - 1} if ph.reaction is not None else set())
+            others = [i for i in range(len(lv["L"])) if i not in speed]
+            assert np.array_equal(st["L"][others], lv["L"][others]), (status, frac)
+            k = nl - (ph.reaction is not None)
+            assert np.array_equal(st["off"][:k], lv["off"][:k])
+    system.set_config(Config(0.0, True, True))
+    # the kernel's outputs on a turning rotor, on the droop stop and free: the reference's of its state
+    kern, seen = c.run.kernel, set()
+    for k in range(1400):
+        c.set_inputs({"rotor.speed": 0.3 * nr * k / 1400, "wind.u": 20.6, "blade.pitch": 0.052})
+        assert c.do_step(k * 0.005, 0.005)[0]
+        if not (kern.current and system.config.omega > 0):
+            continue
+        seen.add(solver.contact)
+        x, v = solver._state_xv()
+        ref = system.outputs(solver.contact, x, v, solver.physical_load())
+        got = kern.outputs()
+        for key in ("mechanical", "stop_moment", "hinge_angle", "tip_deflection", "root_moment"):
+            assert abs(got[key] - ref[key]) <= 1e-9 * max(1.0, abs(ref[key])), (k, key, got[key], ref[key])
+    assert seen >= {0, 1}
+
+
 def _event_steps(c, n=3000, fail_at=None):
     """Steps of a 0 -> 30 %NR run-up (5 ms) whose interval the kernel took with an event inside;
     ``fail_at``: the index of such a step whose continuation is made to fail (the reference retakes

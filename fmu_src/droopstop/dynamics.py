@@ -371,8 +371,28 @@ class ImpactSystem:
                 cache.popitem(last=False)
         return ops
 
-    def _build_output_ops(self, ph, status: int) -> dict:
-        """The output operators of phase ``ph`` (see :meth:`_output_ops`)."""
+    def static_output_ops(self, ph) -> dict:
+        """The output operators of phase ``ph`` (of this system) as they are on a
+        parked rotor (:meth:`_output_ops` with Omega = 0: no centrifugal potential), once per
+        status and coordinates, with the terms a rotor speed adds to them per Omega^2: ``G`` = T^T K_G
+        T (n_s, n_s), ``g`` = T^T K_G o (n_s,) and ``oGo`` = o . K_G o, so that at rotor speed Omega
+        KT = KT_0 + Omega^2 G, the row (T^T Kp o) = its Omega = 0 row + Omega^2 g and oKo = oKo_0 +
+        Omega^2 oGo (equal to :meth:`_output_ops`' to round-off).  A phase with a ``reaction`` has
+        its reaction row and offset of the current speed in ``Phase.reaction``, not here
+        (droopstop.kernel's plans: built once per status, not once per rotor-speed level)."""
+        status = ph.status
+        key = ("static_output_ops", status, id(ph.T), id(ph.o))
+        got = self.method_cache.get(key)
+        if got is None or got["refs"][0] is not ph.T or got["refs"][1] is not ph.o:
+            G, g = self._rotation(status, ph.T, ph.o)
+            got = self._build_output_ops(ph, status, omega=0.0)
+            got.update(refs=(ph.T, ph.o), G=G, g=g, oGo=float(ph.o @ (self.model.K_G @ ph.o)))
+            self.method_cache[key] = got
+        return got
+
+    def _build_output_ops(self, ph, status: int, omega: float | None = None) -> dict:
+        """The output operators of phase ``ph`` (see :meth:`_output_ops`) at rotor speed ``omega``
+        [rad/s] (None: the configuration's)."""
         m = self.model
         T, o, n = ph.T, ph.o, ph.n
         ng = len(self.gauges)
@@ -390,7 +410,7 @@ class ImpactSystem:
                 "off": [[m.e_beta @ o, m.tip_row @ o], self.strain_rows @ o, [self.root_row @ o, 0.0, m.F_g @ o]],
             }
         # the potential of the elastic forces: strain energy and, rotating, the centrifugal one
-        Kp = m.K_rot(Condition.HINGED, self.config.omega)
+        Kp = m.K_rot(Condition.HINGED, self.config.omega if omega is None else omega)
         on_x = np.vstack(st["x"] + [T.T @ (Kp @ o), st["FgT"]])
         so = st["off"]
         off = [so[0], so[1], so[2] + [0.0, 0.0]]

@@ -68,7 +68,7 @@ __all__ = [
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 9
+VERSION = 10
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -112,6 +112,8 @@ class _Plan(ctypes.Structure):
         + [("lrow", _D), ("L", _D), ("off", _D)]
         + [(k, ctypes.c_double) for k in ("oKo", "stop_angle", "K_beta")]
         + [("reaction_load", _D)]
+        + [(k, _D) for k in ("G", "g", "rrow")]
+        + [(k, ctypes.c_double) for k in ("w2", "oGo", "roff")]
     )
 
 
@@ -368,7 +370,9 @@ class KernelStep:
         if got is not None:
             return got
         N = self.model.n_dof
-        arrays = {"T": ph.T, "o": ph.o}
+        # the outputs' operators of the parked rotor and what a rotor speed adds (step.c)
+        ops = self.system.static_output_ops(ph)
+        arrays = {"T": ph.T, "o": ph.o, "L": ops["L"], "off": ops["off"], "G": ops["G"], "g": ops["g"]}
         if has_load:
             KG = self.model.K_G
             arrays["KGT"], arrays["KGo"] = KG @ ph.T, KG @ ph.o
@@ -418,7 +422,10 @@ class KernelStep:
         if Lt is None:
             Lt = _damping_root(ph, h)
             self._roots[dkey] = (ph.C, Lt)
-        ops = system._output_ops(contact)
+        # the outputs' operators of the parked rotor, once per status, and what the level's rotor
+        # speed adds to them (step.c): not the reference's per level (ImpactSystem._output_ops),
+        # equal to it to round-off
+        ops = system.static_output_ops(ph)
         arrays = {
             "A": A,
             "c": c,
@@ -429,14 +436,13 @@ class KernelStep:
             "fc": ph.f,
             "C": ph.C,
             "K": ph.K,
-            "L": ops["L"],
-            "off": ops["off"],
         }
         has_minv = not (ph.diagonal or ph.unit_mass)
         if has_minv:
             arrays["Minv"] = np.linalg.inv(ph.M)
         if ops["reaction_load"] is not None:
             arrays["reaction_load"] = ops["reaction_load"]
+            arrays["rrow"] = ph.reaction[0]  # (the level's: its speed's K)
         # one buffer for the plan's arrays: one address to ask numpy for, not a dozen
         buf, fields = _pack(arrays)
         fields.update(st["fields"])
@@ -455,6 +461,13 @@ class KernelStep:
             p.lift_slope, p.cd0, p.drag_rise = af.lift_slope, af.cd0, af.drag_rise
             p.sin_stall, p.sin_hi = af.sin_stall, math.sin(af.stall_angle + af.stall_width)
             p.plate_normal = af.plate_normal
+        w2 = system.config.omega * system.config.omega
+        if w2 != 0:
+            p.w2, p.oGo = w2, ops["oGo"]
+        else:
+            p.G = None  # (a parked rotor: the outputs' operators as they are)
+        if ph.reaction is not None:
+            p.roff = ph.reaction[1]
         stop = ops["stop"]
         p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
         p.stop_angle = 0.0 if stop is None else stop

@@ -33,7 +33,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 9
+#define DS_KERNEL_VERSION 10
 
 typedef struct {
     /* sizes */
@@ -78,10 +78,16 @@ typedef struct {
     const int *falling, *inside, *loaded; /* n_ev */
     const double *lrow; /* n_ev x N: the load rows of loaded gaps */
     /* outputs */
-    const double *L;    /* (nl + 2n) x 2n */
+    const double *L;    /* (nl + 2n) x 2n, of the parked rotor (ImpactSystem.static_output_ops) */
     const double *off;  /* nl */
     double oKo, stop_angle, K_beta;
     const double *reaction_load; /* N or NULL */
+    /* what the level's rotor speed adds to the outputs (G NULL: nothing, a parked rotor): w2 =
+     * Omega_q^2 times G = T^T K_G T (n x n) in the elastic energy's quadratic form, g = T^T K_G o (n)
+     * in its linear row, oGo = o . K_G o in its constant; and the stop moment from the equations
+     * (stop_kind 2) as the level's own row rrow (n) and offset roff */
+    const double *G, *g, *rrow;
+    double w2, oGo, roff;
 } ds_plan;
 
 int ds_kernel_version(void) { return DS_KERNEL_VERSION; }
@@ -358,6 +364,15 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     for (int i = 0; i < nl; i++) cols[i] = dot(p->L + (long)i * 2 * n, zn, 2 * n) + p->off[i];
     for (int c = 0; c < 2; c++)
         for (int i = 0; i < n; i++) q[c] += zn[c * n + i] * dot(p->L + (long)(nl + c * n + i) * 2 * n, zn, 2 * n);
+    double oKo = p->oKo;
+    if (p->G) {
+        double qg = 0.0;
+        for (int i = 0; i < n; i++) qg += zn[i] * dot(p->G + (long)i * n, zn, n);
+        q[0] += p->w2 * qg;
+        cols[3 + ng] += p->w2 * dot(p->g, zn, n);
+        oKo += p->w2 * p->oGo;
+    }
+    if (p->rrow) cols[7 + ng] = dot(p->rrow, zn, n) + p->roff;
     double beta = cols[0], moment = 0.0, st = 0.0;
     if (p->stop_kind == 2) {
         moment = cols[7 + ng] + (p->has_load && p->reaction_load ? dot(p->reaction_load, fl, N) : 0.0);
@@ -368,7 +383,7 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
         moment = -p->K_beta * rel;
         st = 0.5 * p->K_beta * rel * rel;
     }
-    double kinetic = 0.5 * q[1], elastic = 0.5 * q[0] + cols[3 + ng] + 0.5 * p->oKo, gravity = -cols[4 + ng];
+    double kinetic = 0.5 * q[1], elastic = 0.5 * q[0] + cols[3 + ng] + 0.5 * oKo, gravity = -cols[4 + ng];
     out[0] = beta;
     out[1] = cols[1];
     out[2] = cols[6 + ng];
