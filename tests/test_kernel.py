@@ -345,6 +345,71 @@ def test_the_stop_band_decides_as_the_schedule(engine):
                         assert schedule.next(cfg, r) == (droop, flap), (schedule, droop, flap, r)
 
 
+def _bits(result) -> list:
+    return [np.asarray(r, float).view(np.int64).tolist() for r in result]
+
+
+@pytest.mark.cpu_sensitive
+def test_the_compiled_switch_is_the_references_to_the_bit(engine, caplog):
+    """Locator.switch (ds_switch: ImpactSystem.switch in C) gives switch_reference's state, hinge
+    rate and energies bit for bit: contacts and releases of swap_on, whose energy guard scales the
+    velocity, swap_off's switches that keep the coordinates (the very arrays), on a parked and a
+    turning rotor, on 200 random states each; a pair whose compiled numbers differ stays the
+    reference's, said once; a method with another transfer is the reference's."""
+    from droopstop.build import build_unit
+    from droopstop.phase import DROOP, FLAP, FREE
+    from droopstop.presets import get_preset
+
+    engine("compiled")
+    loc = K.locator()
+    assert loc is not None
+    rng = np.random.default_rng(21)
+    scaled = 0
+    for method in ("swap_on", "swap_off"):
+        blade = get_preset("h46_blade", flap_stop_angle=0.03)
+        system = build_unit(blade, method=method, initial="rest", flap_stop=True).system
+        for omega in (0.0, 9.0):
+            system.set_config(Config(omega, True, True))
+            for src, dst in ((FREE, DROOP), (DROOP, FREE), (FREE, FLAP), (FLAP, FREE)):
+                n = system.phases[src].n
+                for k in range(200):
+                    x, v = rng.standard_normal(n) * 1e-3, rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 1)
+                    ref = system.switch_reference(src, dst, x, v)
+                    got = loc.switch(system, src, dst, x, v)
+                    assert got is not None and _bits(got) == _bits(ref), (method, omega, src, dst, k)
+                    if k and method == "swap_off":
+                        assert got[0] is x and (got[1] is v) == (ref[1] is v)
+                    if method == "swap_on" and dst != FREE:
+                        scaled += not np.array_equal(got[1], system.transfer(src, dst, x, v)[1])
+                entry = system.method_cache[("compiled_switch", src, dst)]
+                assert entry not in (None, False)  # (the compiled switch served)
+    assert scaled > 100  # the energy guard's path, taken
+    # a pair whose compiled numbers are not the reference's: the reference's, and said once
+    system = build_unit(get_preset("h46_blade"), method="swap_on", initial="rest").system
+    x, v = rng.standard_normal(system.phases[FREE].n), rng.standard_normal(system.phases[FREE].n)
+    original = K.Locator._switched
+
+    def off_by_one(self, entry, system, x, v):
+        got = list(original(self, entry, system, x, v))
+        got[3] = np.nextafter(got[3], np.inf)
+        return tuple(got)
+
+    K.Locator._switched = off_by_one
+    try:
+        with caplog.at_level("INFO", logger="droopstop.kernel"):
+            for _ in range(3):
+                assert _bits(system.switch(FREE, DROOP, x, v)) == _bits(system.switch_reference(FREE, DROOP, x, v))
+    finally:
+        K.Locator._switched = original
+    assert system.method_cache[("compiled_switch", FREE, DROOP)] is False
+    assert sum("compiled switch" in r.message for r in caplog.records) == 1
+    # another transfer (swap_on_thesis computes its projection per switch): not compiled
+    system = build_unit(get_preset("h46_blade"), method="swap_on_thesis", initial="rest").system
+    n = system.phases[FREE].n
+    assert loc.switch(system, FREE, DROOP, rng.standard_normal(n), rng.standard_normal(n)) is not None  # (the first)
+    assert system.method_cache[("compiled_switch", FREE, DROOP)] is False
+
+
 @pytest.mark.cpu_sensitive
 def test_the_compiled_operator_is_the_references_to_the_bit(engine, monkeypatch):
     """Locator.operator (ds_operator: NewmarkSolver._build_operator of a coupled phase in C) gives

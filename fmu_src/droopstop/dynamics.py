@@ -302,7 +302,21 @@ class ImpactSystem:
         swap_on's release) changes the energy by the stop's spring energy alone, which is lost; it is
         booked so, rather than by differencing energies of the same state evaluated in two bases
         (round-off that the stiff hub of a blade magnifies to 1e-11 of the energy).
+
+        Compiled where droopstop.kernel's Locator serves it (the same numbers, bit for bit, checked
+        at the first switch of each pair of statuses); :meth:`switch_reference` is the reference.
         """
+        from .kernel import locator
+
+        loc = locator()
+        if loc is not None:
+            got = loc.switch(self, src, dst, x, v)
+            if got is not None:
+                return got
+        return self.switch_reference(src, dst, x, v)
+
+    def switch_reference(self, src: int, dst: int, x: np.ndarray, v: np.ndarray):
+        """:meth:`switch` in numpy: the reference."""
         w, wd = self.physical(src, x, v)
         terms = self.energy_terms(w, wd, src)
         e_before = mechanical(*terms)

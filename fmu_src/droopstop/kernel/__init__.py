@@ -196,6 +196,8 @@ def _open(path: Path):
     lib.ds_gemv.argtypes = [ctypes.c_void_p] * 2 + [ctypes.c_int] * 4 + [ctypes.c_void_p] * 2
     lib.ds_dot.restype = ctypes.c_double
     lib.ds_dot.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
+    lib.ds_switch.restype = ctypes.c_int
+    lib.ds_switch.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_double] + [ctypes.c_void_p] * 4
     return lib
 
 
@@ -794,6 +796,17 @@ class KernelStep:
 
 
 # ---------------------------------------------------------------------------------- event location
+class _Switch(ctypes.Structure):
+    """ds_switch's operands (step.c): one per system and pair of statuses."""
+
+    _fields_ = (
+        [(k, ctypes.c_int) for k in ("N", "ns", "nd", "transfer", "keeps_state", "guard", "has_stop_s", "has_stop_d")]
+        + [(k, ctypes.c_int) for k in ("Ts_f", "Ts_ld", "Td_f", "Td_ld", "P_f", "P_ld")]
+        + [(k, _D) for k in ("Ts", "os", "Td", "od", "P", "p0", "M", "Kh", "KG", "e_beta", "Fg")]
+        + [(k, ctypes.c_double) for k in ("K_beta", "stop_s", "stop_d")]
+    )
+
+
 class _LocPhase(ctypes.Structure):
     _fields_ = (
         [("n", ctypes.c_int), ("n_ev", ctypes.c_int), ("diagonal", ctypes.c_int), ("omega_max", ctypes.c_double)]
@@ -869,6 +882,8 @@ class Locator:
         self.numpy_bits = self._reproduces_numpy(lib)
         self.einsum_order = self._sums_as_einsum(lib)
         self.numpy_sums = self._sums_as_numpy(lib)
+        self._fns_only.einsum_order = int(self.einsum_order)
+        self._switch = lib.ds_switch
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
 
     def _reproduces_numpy(self, lib) -> bool:
@@ -993,6 +1008,106 @@ class Locator:
         if self._operator(self._fns_addr, n, *mats, h, *args) != 0:
             return None
         return A, B, c
+
+    def switch(self, system, src: int, dst: int, x, v):
+        """ImpactSystem.switch (x2, v2, hinge rate, E before, E after) of ``system`` from status
+        ``src`` to ``dst`` at coordinates x, v, compiled (ds_switch: the reference's arithmetic in its
+        order, with numpy's BLAS), or None where it does not serve: a transfer other than the
+        swap_on family's projection or none, matrices stored otherwise, scipy's BLAS not numpy's.
+        The first switch of each pair of statuses is the reference's, and the compiled one's
+        numbers must equal it bit for bit, or the pair stays the reference's (logged once)."""
+        if not (self.numpy_bits and self.einsum_order):
+            return None
+        key = ("compiled_switch", src, dst)
+        cache = system.method_cache
+        entry = cache.get(key)
+        a, b = system.phases[src], system.phases[dst]
+        if entry is False:
+            return None
+        if entry is not None:
+            refs = entry[1]  # (the phases' coordinates it was made for: the same arrays at every speed)
+            if refs[0] is a.T and refs[1] is b.T and refs[2] is a.o and refs[3] is b.o:
+                return self._switched(entry, system, x, v)
+        ref = system.switch_reference(src, dst, x, v)
+        entry = self._switch_operands(system, src, dst, a, b)
+        if entry is None:
+            cache[key] = False
+            return ref
+        got = self._switched(entry, system, x, v)
+        same = got is not None and all(
+            np.array_equal(np.asarray(p).view(np.int64), np.asarray(q).view(np.int64)) for p, q in zip(got, ref)
+        )
+        if not same:
+            LOG.info("the compiled switch %s -> %s is not the reference's here, bit for bit: the reference's", src, dst)
+            cache[key] = False
+            return ref
+        cache[key] = entry
+        return ref
+
+    def _switch_operands(self, system, src, dst, a, b):
+        """(struct address, (the phases' T and o, for the cache's check), (struct, arrays kept)) of
+        ds_switch for ``src`` -> ``dst``, or None where it does not serve."""
+        from ..methods import Method, SwapOn
+
+        scheme, model = system.scheme, system.model
+        kind = type(scheme).transfer
+        if kind is SwapOn.transfer:
+            op = system.method_cache.get(("transfer", src, dst))
+            if op is None:
+                return None
+            P, p0 = op
+        elif kind is Method.transfer:
+            P = p0 = None
+        else:
+            return None
+        N = model.n_dof
+        mats = (model.M, model.K_h, model.K_G)
+        vecs = (model.e_beta, model.F_g, a.o, b.o) + (() if p0 is None else (p0,))
+        if not all(_rows(m) and m.shape == (N, N) for m in mats) or not all(_rows(u) and u.ndim == 1 for u in vecs):
+            return None  # (einsum's order and the dot products' alignment: the reference's own arrays)
+        layouts = []
+        for A in (a.T, b.T) + (() if P is None else (P,)):
+            if A.dtype != np.float64 or A.ndim != 2:
+                return None
+            if A.flags.c_contiguous:
+                layouts.append((0, A.shape[1]))
+            elif A.flags.f_contiguous:
+                layouts.append((1, A.shape[0]))
+            else:
+                return None
+        if a.T.shape[0] != N or b.T.shape[0] != N:
+            return None
+        st = _Switch(N=N, ns=a.T.shape[1], nd=b.T.shape[1], transfer=int(P is not None))
+        st.keeps_state, st.guard = int(bool(scheme.keeps_state(src, dst))), int(bool(scheme.energy_guard))
+        (st.Ts_f, st.Ts_ld), (st.Td_f, st.Td_ld) = layouts[:2]
+        if P is not None:
+            (st.P_f, st.P_ld), st.P, st.p0 = layouts[2], _addr(P), _addr(p0)
+        st.Ts, st.os, st.Td, st.od = _addr(a.T), _addr(a.o), _addr(b.T), _addr(b.o)
+        st.M, st.Kh, st.KG = (_addr(m) for m in mats)
+        st.e_beta, st.Fg = _addr(model.e_beta), _addr(model.F_g)
+        st.K_beta = model.K_beta
+        for side, status in (("s", src), ("d", dst)):
+            stop = system._stop_angle(status)
+            setattr(st, f"has_stop_{side}", int(stop is not None))
+            setattr(st, f"stop_{side}", 0.0 if stop is None else stop)
+        arrays = (a.T, b.T, a.o, b.o, P, p0, *mats, model.e_beta, model.F_g)
+        return ctypes.addressof(st), (a.T, b.T, a.o, b.o), (st, arrays, 4 * N + 2 * b.T.shape[1] + 8)
+
+    def _switched(self, entry, system, x, v):
+        """ds_switch of one cached entry (see :meth:`switch`): the reference's tuple, or None."""
+        addr, _, (st, _arrays, need) = entry
+        if not (_rows(x) and _rows(v)) or len(x) != st.ns or len(v) != st.ns:
+            return None
+        x2, v2, res, work = np.empty(st.nd), np.empty(st.nd), np.empty(4), np.empty(need)
+        omega = float(system.config.omega)
+        if self._switch(self._fns_addr, addr, _addr(x), _addr(v), omega, _addr(x2), _addr(v2), _addr(res), _addr(work)):
+            return None
+        rate, e_before, e_after, scaled = res.tolist()
+        if not st.transfer:  # (the reference's transfer hands back the arrays themselves)
+            x2 = x
+            if not scaled:
+                v2 = v
+        return x2, v2, rate, e_before, e_after
 
     def first_event(self, solver, ph, z0, z1, h: float):
         """(event, h*, z*, None), None (no event in the step) or DECLINED, for the step of size h

@@ -912,3 +912,98 @@ void ds_gemv(const ds_phase *ph, const double *A, int fortran, int rows, int col
 {
     matvec_rows(ph, A, fortran, rows, cols, lda, x, y);
 }
+
+/* -----------------------------------------------------------------------------------------------
+ * ImpactSystem.switch, compiled (ds_switch): the state after a change of contact status and the
+ * energies either side of it, the same arithmetic in the same order as the reference's, with numpy's
+ * BLAS for its "@" (dot1, matvec_rows) and its einsum's order for the quadratic forms (quad_form):
+ *   w = o_s + T_s x, w' = T_s v;  (kinetic, elastic, stop, gravity) = (1/2 w'.M w', 1/2 w.K_h w
+ *   [+ 1/2 Omega^2 w.K_G w], 1/2 K_beta (e_beta.w - beta_stop)^2, -F_g.w);  E = sum of the four
+ *   x2 = P x + p0, v2 = P v (the M-orthogonal projection; or x2 = x, v2 = v), and with the energy
+ *   guard, where E after > E before with kinetic energy k2 > 0, v2 *= sqrt(max(0, (k2 - excess) / k2))
+ * ----------------------------------------------------------------------------------------------- */
+typedef struct {
+    int N, ns, nd;          /* physical DOFs; source and destination coordinates */
+    int transfer;           /* 0: x, v kept; 1: x2 = P x + p0, v2 = P v */
+    int keeps_state, guard; /* Method.keeps_state(src, dst); Method.energy_guard */
+    int has_stop_s, has_stop_d;
+    int Ts_f, Ts_ld, Td_f, Td_ld, P_f, P_ld; /* layouts (1: by columns) and leading dimensions */
+    const double *Ts, *os, *Td, *od, *P, *p0;
+    const double *M, *Kh, *KG; /* N x N by rows (einsum's order, quad_form) */
+    const double *e_beta, *Fg; /* N */
+    double K_beta, stop_s, stop_d;
+} ds_sw;
+
+/* (kinetic, elastic, stop, gravity) of w, w' (ImpactSystem.energy_terms) */
+static void energy_terms(const ds_phase *fn, const ds_sw *s, const double *w, const double *wd, int has_stop,
+                         double stop, double omega, double *t)
+{
+    const int N = s->N;
+    double st = 0.0;
+    if (has_stop) {
+        double d = dot1(fn, w, s->e_beta, N) - stop;
+        st = 0.5 * s->K_beta * pow(d, 2.0); /* (Python's float ** 2: libm's pow) */
+    }
+    double el = 0.5 * quad_form(w, s->Kh, N);
+    if (omega != 0.0) el += 0.5 * omega * omega * quad_form(w, s->KG, N);
+    t[0] = 0.5 * quad_form(wd, s->M, N);
+    t[1] = el;
+    t[2] = st;
+    t[3] = -1.0 * dot1(fn, w, s->Fg, N);
+}
+
+static double mechanical_sum(const double *t) { return t[0] + t[1] + t[2] + t[3]; }
+
+/* w = o + T x (numpy's o + T @ x), w' = T v */
+static void physical(const ds_phase *fn, const double *T, int T_f, int ld, const double *o, int N, int n,
+                     const double *x, const double *v, double *w, double *wd)
+{
+    matvec_rows(fn, T, T_f, N, n, ld, x, w);
+    for (int k = 0; k < N; k++) w[k] = o[k] + w[k];
+    if (v) matvec_rows(fn, T, T_f, N, n, ld, v, wd);
+}
+
+/* x, v (ns each) -> x2, v2 (nd each); res: hinge rate, E before, E after, 1 if v2 was scaled.
+ * work: 4 N + 2 nd + 8 doubles.  Returns 0 (or -1: a quadratic form not in einsum's order here) */
+int ds_switch(const ds_phase *fn, const ds_sw *s, const double *x, const double *v, double omega, double *x2,
+              double *v2, double *res, double *work)
+{
+    const int N = s->N, nd = s->nd;
+    if (!fn->einsum_order) return -1;
+    double *w = aligned(work), *wd = aligned(w + N), *y = aligned(wd + N);
+    double t[4];
+    physical(fn, s->Ts, s->Ts_f, s->Ts_ld, s->os, N, s->ns, x, v, w, wd);
+    energy_terms(fn, s, w, wd, s->has_stop_s, s->stop_s, omega, t);
+    const double e_before = mechanical_sum(t), st_before = t[2];
+    const double rate = dot1(fn, wd, s->e_beta, N);
+    if (s->transfer) {
+        matvec_rows(fn, s->P, s->P_f, nd, s->ns, s->P_ld, x, y);
+        for (int i = 0; i < nd; i++) x2[i] = y[i] + s->p0[i];
+        matvec_rows(fn, s->P, s->P_f, nd, s->ns, s->P_ld, v, v2);
+    } else {
+        memcpy(x2, x, sizeof(double) * nd);
+        memcpy(v2, v, sizeof(double) * nd);
+    }
+    res[0] = rate;
+    res[1] = e_before;
+    res[3] = 0.0;
+    if (s->keeps_state) {
+        res[2] = e_before - st_before;
+        return 0;
+    }
+    physical(fn, s->Td, s->Td_f, s->Td_ld, s->od, N, nd, x2, v2, w, wd);
+    energy_terms(fn, s, w, wd, s->has_stop_d, s->stop_d, omega, t);
+    double e_after = mechanical_sum(t);
+    const double k2 = t[0];
+    if (s->guard && e_after > e_before && k2 > 0) {
+        double r = (k2 - (e_after - e_before)) / k2;
+        double scale = sqrt(r > 0.0 ? r : 0.0); /* (max(0.0, r): 0.0 unless r > 0) */
+        for (int i = 0; i < nd; i++) v2[i] = v2[i] * scale;
+        matvec_rows(fn, s->Td, s->Td_f, N, nd, s->Td_ld, v2, wd); /* (w: x2's, unchanged) */
+        energy_terms(fn, s, w, wd, s->has_stop_d, s->stop_d, omega, t);
+        e_after = mechanical_sum(t);
+        res[3] = 1.0;
+    }
+    res[2] = e_after;
+    return 0;
+}
