@@ -109,6 +109,21 @@ def test_strain_and_displacement_operators(model_blade_model, x, c):
     assert m.tip_row @ w == pytest.approx(c * (L - e) ** 3, rel=1e-12)
 
 
+def test_the_rows_of_many_stations_are_each_stations_row_to_the_bit(model_blade_model):
+    """BladeModel.shape_rows (the aerodynamic stations' and the gauges' rows in one evaluation) is
+    the stack of each station's own row, bit for bit and stored by rows as the stack is (a
+    product's last bits depend on its operands' layout), at nodes, ends and between."""
+    m = model_blade_model
+    xs = np.concatenate([np.linspace(0.0, m.blade.length, 41), m.mesh.nodes[[1, 4, -1]]])
+    for d in (0, 1, 2):
+        rows, stack = m.shape_rows(xs, d), np.vstack([m._shape_row(x, d) for x in xs])
+        assert rows.flags.c_contiguous and np.array_equal(rows.view(np.int64), stack.view(np.int64)), d
+    rows, stack = m.strain_rows(xs), np.vstack([m.strain_row(x) for x in xs])
+    assert rows.flags.c_contiguous and np.array_equal(rows.view(np.int64), stack.view(np.int64))
+    with pytest.raises(ValueError, match="outside the mesh"):
+        m.shape_rows([0.5, 2 * m.blade.length], 0)
+
+
 def test_modes_are_mass_normalised_and_mac(model_blade_model):
     m = model_blade_model
     for cond in ("hinged", "cantilevered"):

@@ -157,8 +157,8 @@ class BladeAero:
         self.widths = np.full(n, (L - e) / n)
         self.radii = e + (np.arange(n) + 0.5) * self.widths
         self.chord, self.rho, self.airfoil, self.twist = float(chord), float(rho), airfoil, float(twist)
-        self.S = np.vstack([model.displacement_row(r) for r in self.radii])
-        self.S1 = np.vstack([model.slope_row(r) for r in self.radii])
+        self.S = model.shape_rows(self.radii, 0)  # (displacement_row of each station)
+        self.S1 = model.shape_rows(self.radii, 1)  # (slope_row of each)
         self.ST_dr = np.ascontiguousarray(self.S.T * self.widths)  # f = ST_dr @ F_z'
         self.q_factor = 0.5 * self.rho * self.chord
         self.twist_shape = self.twist * (self.radii / L - 0.75)

@@ -260,6 +260,19 @@ class BladeModel:
         full[self.dofs[p.element]] = shapes
         return self.constraints.reduce_vector(full)
 
+    def shape_rows(self, xs, derivative: int) -> np.ndarray:
+        """:meth:`_shape_row` of several stations ``xs`` [m] at once, shape (len(xs), n): the same
+        numbers (the shape functions are elementwise), one evaluation instead of one per station."""
+        located = [self.mesh.locate(x) for x in np.atleast_1d(xs).tolist()]
+        k = np.array([p[0] for p in located], dtype=int)
+        xi = np.array([p[1] for p in located])
+        shapes = hermite(xi, self.mesh.lengths[k])[derivative]
+        full = np.zeros((len(k), self.mesh.n_dof))
+        full[np.arange(len(k))[:, None], self.dofs[k]] = shapes
+        # stored by rows, as a stack of the rows is (the fancy index hands back columns; a product's
+        # BLAS kernel, and so its last bits, depends on the layout)
+        return np.ascontiguousarray(self.constraints.reduce_vector(full))
+
     def displacement_row(self, x: float) -> np.ndarray:
         """Row vector r with w(x) = r @ w, shape (n,)."""
         return self._shape_row(x, 0)
@@ -283,7 +296,9 @@ class BladeModel:
 
     def strain_rows(self, stations) -> np.ndarray:
         """Stacked strain rows for several stations [m], shape (n_s, n)."""
-        return np.vstack([self.strain_row(x) for x in np.atleast_1d(stations)])
+        xs = np.atleast_1d(stations)
+        h = np.array([float(self.blade.thickness_table(x)) for x in xs.tolist()])
+        return (-0.5 * h)[:, None] * self.shape_rows(xs, 2)  # (strain_row's numbers, row by row)
 
     def hinge_angle(self, w: np.ndarray) -> np.ndarray:
         """beta = w'_a - w'_b [rad] for state(s) ``w`` of shape (..., n)."""
