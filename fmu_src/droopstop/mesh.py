@@ -90,9 +90,10 @@ class Mesh:
         x = float(x)
         if not self.nodes[0] - 1e-12 <= x <= self.nodes[-1] + 1e-12:
             raise ValueError(f"station x = {x!r} m is outside the mesh [{self.nodes[0]:g}, {self.nodes[-1]:g}] m")
-        k = int(np.clip(np.searchsorted(self.nodes, x, side="right") - 1, 0, self.n_elements - 1))
-        xi = (x - self.nodes[k]) / (self.nodes[k + 1] - self.nodes[k])
-        return k, float(np.clip(xi, 0.0, 1.0))
+        # (Python's min and max on the scalars: np.clip's values, at a twentieth of its cost)
+        k = min(max(int(np.searchsorted(self.nodes, x, side="right")) - 1, 0), self.n_elements - 1)
+        xi = float((x - self.nodes[k]) / (self.nodes[k + 1] - self.nodes[k]))
+        return k, min(max(xi, 0.0), 1.0)
 
 
 def mesh_segments(breakpoints, n_elements: int) -> np.ndarray:
