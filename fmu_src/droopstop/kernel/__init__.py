@@ -338,7 +338,7 @@ class KernelStep:
         self._band = (None, None, 0.0, 0.0)  # (config, schedule, lo, hi): see _stop_band
         self._plans = {}
         self._statics = {}  # (status, coordinates, has_load) -> speed-independent plan arrays
-        self._roots = {}  # (id of C, h) -> (C, the damping roots of _damping_root)
+        self._templates = {}  # see _template
         self.n_steps = 0  # communication steps taken by the kernel
         self.n_reference = 0  # steps the kernel declined (the reference path took them)
         self.n_events = 0  # of the steps taken, those with a possible event inside (see _rest)
@@ -367,7 +367,8 @@ class KernelStep:
         """The plan's fields that depend on the phase's coordinates only (w = o + T x), not on the
         rotor speed: built once per status, not once per rotor-speed level.  Returns {field:
         address or number} and keeps the arrays alive."""
-        key = (ph.status, id(ph.T), id(ph.o), has_load)
+        config = self.system.config  # (the stops extended decide the events, whose kinds are here)
+        key = (ph.status, id(ph.T), id(ph.o), has_load, config.droop, config.flap)
         got = self._statics.get(key)
         if got is not None:
             return got
@@ -410,49 +411,38 @@ class KernelStep:
         shared = getattr(self.solver, "shared", None)
         return self._keep(key, lookup(shared, "plans", key, lambda: self._build_plan(contact, h, has_load)))
 
-    def _build_plan(self, contact: int, h: float, has_load: bool):
+    def _template(self, ph, h: float, has_load: bool):
+        """The plan's fields that do not change with the rotor speed, for steps of size h [s] in the
+        status of ``ph`` (its coordinates, damping, mass, events' kinds, outputs, the aerodynamics),
+        as a filled ds_plan that a level's plan copies: (plan, what it keeps alive)."""
         from ..solvers.newmark import _damping_root
 
-        solver, system = self.solver, self.system
-        ph = system.phases[contact]
+        config = self.system.config
+        key = (ph.status, id(ph.T), id(ph.o), id(ph.C), id(ph.M), h, has_load, config.droop, config.flap)
+        got = self._templates.get(key)
+        if got is not None and got[2] is ph.C and got[3] is ph.M:
+            return got
         n, N = ph.n, self.model.n_dof
         st = self._static(ph, has_load)
-        A, B, c = solver._operator(contact, h)
         # the damping roots depend on C and h only, and C on the status only (eigh for a coupled C)
-        dkey = (id(ph.C), h)
-        Lt = self._roots.get(dkey, (None, None))[1]
-        if Lt is None:
-            Lt = _damping_root(ph, h)
-            self._roots[dkey] = (ph.C, Lt)
+        Lt = _damping_root(ph, h)
         # the outputs' operators of the parked rotor, once per status, and what the level's rotor
         # speed adds to them (step.c): not the reference's per level (ImpactSystem._output_ops),
         # equal to it to round-off
-        ops = system.static_output_ops(ph)
-        arrays = {
-            "A": A,
-            "c": c,
-            "B": B,
-            "Lt": Lt,
-            "E": [ev.row for ev in ph.events] or np.zeros((1, n)),
-            "eoff": [ev.off for ev in ph.events] or [0.0],
-            "fc": ph.f,
-            "C": ph.C,
-            "K": ph.K,
-        }
+        ops = self.system.static_output_ops(ph)
+        arrays = {"Lt": Lt, "C": ph.C}
         has_minv = not (ph.diagonal or ph.unit_mass)
         if has_minv:
             arrays["Minv"] = np.linalg.inv(ph.M)
         if ops["reaction_load"] is not None:
             arrays["reaction_load"] = ops["reaction_load"]
-            arrays["rrow"] = ph.reaction[0]  # (the level's: its speed's K)
-        # one buffer for the plan's arrays: one address to ask numpy for, not a dozen
         buf, fields = _pack(arrays)
         fields.update(st["fields"])
         aero = self.aero
         p = _Plan(
             n=n, N=N, n_ev=len(ph.events), n_lt=len(Lt), h=h, has_minv=int(has_minv), has_load=int(has_load),
             has_aero=int(aero is not None and has_load), nl=ops["nl"], ng=ops["ng"], oKo=ops["oKo"],
-            K_beta=self.model.K_beta,
+            K_beta=self.model.K_beta, oGo=ops["oGo"],
         )  # fmt: skip
         for name, value in fields.items():  # (the held load's fields only in a plan that has one)
             setattr(p, name, value)
@@ -463,19 +453,49 @@ class KernelStep:
             p.lift_slope, p.cd0, p.drag_rise = af.lift_slope, af.cd0, af.drag_rise
             p.sin_stall, p.sin_hi = af.sin_stall, math.sin(af.stall_angle + af.stall_width)
             p.plate_normal = af.plate_normal
+        stop = ops["stop"]
+        p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
+        p.stop_angle = 0.0 if stop is None else stop
+        if len(self._templates) > 64:
+            self._templates.pop(next(iter(self._templates)))
+        got = self._templates[key] = (p, (buf, st), ph.C, ph.M)
+        return got
+
+    def _build_plan(self, contact: int, h: float, has_load: bool):
+        """The plan (ds_plan) of steps of size h [s] in ``contact`` at the current rotor-speed level:
+        a copy of the status's :meth:`_template` with the level's operator (A, B, c), stiffness,
+        constant load, events' rows and offsets, and the stop moment's row and offset."""
+        solver, system = self.solver, self.system
+        ph = system.phases[contact]
+        n = ph.n
+        template, keep = self._template(ph, h, has_load)[:2]
+        A, B, c = solver._operator(contact, h)
+        arrays = {
+            "A": A,
+            "c": c,
+            "B": B,
+            "E": [ev.row for ev in ph.events] or np.zeros((1, n)),
+            "eoff": [ev.off for ev in ph.events] or [0.0],
+            "fc": ph.f,
+            "K": ph.K,
+        }
+        if ph.reaction is not None:
+            arrays["rrow"] = ph.reaction[0]  # (the level's: its speed's K)
+        # one buffer for the level's arrays: one address to ask numpy for, not a dozen
+        buf, fields = _pack(arrays)
+        p = _Plan.from_buffer_copy(template)
+        for name, value in fields.items():
+            setattr(p, name, value)
         w2 = system.config.omega * system.config.omega
         if w2 != 0:
-            p.w2, p.oGo = w2, ops["oGo"]
+            p.w2 = w2
         else:
             p.G = None  # (a parked rotor: the outputs' operators as they are)
         if ph.reaction is not None:
             p.roff = ph.reaction[1]
-        stop = ops["stop"]
-        p.stop_kind = 0 if stop is None else (2 if ops["reaction_load"] is not None else 1)
-        p.stop_angle = 0.0 if stop is None else stop
         # (the work array is the caller's, not the plan's: plans are shared between units, which
         # may step in other threads while ctypes has released the GIL)
-        return (ctypes.addressof(p), (p, (buf, st)), 11 * n + N + 6 * p.ns + 3 * max(1, p.n_ev), 3 * n)
+        return (ctypes.addressof(p), (p, (buf, keep)), 11 * n + p.N + 6 * p.ns + 3 * max(1, p.n_ev), 3 * n)
 
     def _stacked(self, base, contact: int, h: float, has_load: bool, m: int):
         """The plan of ``base`` with the stacked operator of m steps (NewmarkSolver._block_ops and
