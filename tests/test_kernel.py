@@ -384,9 +384,17 @@ def test_the_compiled_switch_is_the_references_to_the_bit(engine, caplog):
                 entry = system.method_cache[("compiled_switch", src, dst)]
                 assert entry not in (None, False)  # (the compiled switch served)
     assert scaled > 100  # the energy guard's path, taken
-    # a pair whose compiled numbers are not the reference's: the reference's, and said once
+    # another system with operands of a kind found to be the reference's: compiled from its first
+    # switch, the reference not asked
     system = build_unit(get_preset("h46_blade"), method="swap_on", initial="rest").system
     x, v = rng.standard_normal(system.phases[FREE].n), rng.standard_normal(system.phases[FREE].n)
+    want = _bits(system.switch_reference(FREE, DROOP, x, v))
+    system.switch_reference = None  # (not callable: asking it fails)
+    assert _bits(system.switch(FREE, DROOP, x, v)) == want
+    del system.switch_reference
+    # a pair whose compiled numbers are not the reference's: the reference's, and said once
+    loc._switch_verified.clear()
+    system = build_unit(get_preset("h46_blade"), method="swap_on", initial="rest").system
     original = K.Locator._switched
 
     def off_by_one(self, entry, system, x, v):

@@ -827,6 +827,10 @@ class _Switch(ctypes.Structure):
     )
 
 
+#: ds_switch's fields that are values or addresses, not the kind of its operands (Locator.switch)
+_SWITCH_VALUES = {"Ts", "os", "Td", "od", "P", "p0", "M", "Kh", "KG", "e_beta", "Fg", "K_beta", "stop_s", "stop_d"}
+
+
 class _LocPhase(ctypes.Structure):
     _fields_ = (
         [("n", ctypes.c_int), ("n_ev", ctypes.c_int), ("diagonal", ctypes.c_int), ("omega_max", ctypes.c_double)]
@@ -904,6 +908,7 @@ class Locator:
         self.numpy_sums = self._sums_as_numpy(lib)
         self._fns_only.einsum_order = int(self.einsum_order)
         self._switch = lib.ds_switch
+        self._switch_verified = set()  # kinds of ds_switch operands found to be the reference's
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
 
     def _reproduces_numpy(self, lib) -> bool:
@@ -1034,8 +1039,10 @@ class Locator:
         ``src`` to ``dst`` at coordinates x, v, compiled (ds_switch: the reference's arithmetic in its
         order, with numpy's BLAS), or None where it does not serve: a transfer other than the
         swap_on family's projection or none, matrices stored otherwise, scipy's BLAS not numpy's.
-        The first switch of each pair of statuses is the reference's, and the compiled one's
-        numbers must equal it bit for bit, or the pair stays the reference's (logged once)."""
+        The first switch of each kind of operands in this process (their sizes, layouts and 16-byte
+        alignments: what the products' order can depend on, not their values) is the reference's,
+        and the compiled one's numbers must equal it bit for bit, or that pair of statuses of this
+        system stays the reference's (logged once)."""
         if not (self.numpy_bits and self.einsum_order):
             return None
         key = ("compiled_switch", src, dst)
@@ -1048,8 +1055,13 @@ class Locator:
             refs = entry[1]  # (the phases' coordinates it was made for: the same arrays at every speed)
             if refs[0] is a.T and refs[1] is b.T and refs[2] is a.o and refs[3] is b.o:
                 return self._switched(entry, system, x, v)
-        ref = system.switch_reference(src, dst, x, v)
         entry = self._switch_operands(system, src, dst, a, b)
+        if entry is not None and entry[3] in self._switch_verified:
+            cache[key] = entry
+            got = self._switched(entry, system, x, v)
+            if got is not None:
+                return got
+        ref = system.switch_reference(src, dst, x, v)
         if entry is None:
             cache[key] = False
             return ref
@@ -1062,19 +1074,25 @@ class Locator:
             cache[key] = False
             return ref
         cache[key] = entry
+        self._switch_verified.add(entry[3])
         return ref
 
     def _switch_operands(self, system, src, dst, a, b):
-        """(struct address, (the phases' T and o, for the cache's check), (struct, arrays kept)) of
-        ds_switch for ``src`` -> ``dst``, or None where it does not serve."""
+        """(struct address, (the phases' T and o, for the cache's check), (struct, arrays kept), the
+        operands' kind: sizes, flags, layouts, alignments) of ds_switch for ``src`` -> ``dst``, or
+        None where it does not serve."""
         from ..methods import Method, SwapOn
 
         scheme, model = system.scheme, system.model
         kind = type(scheme).transfer
         if kind is SwapOn.transfer:
             op = system.method_cache.get(("transfer", src, dst))
-            if op is None:
-                return None
+            if op is None:  # (the projection is made at the first transfer: make it)
+                zero = np.zeros(a.n)
+                scheme.transfer(system, src, dst, zero, zero)
+                op = system.method_cache.get(("transfer", src, dst))
+                if op is None:
+                    return None
             P, p0 = op
         elif kind is Method.transfer:
             P = p0 = None
@@ -1111,11 +1129,13 @@ class Locator:
             setattr(st, f"has_stop_{side}", int(stop is not None))
             setattr(st, f"stop_{side}", 0.0 if stop is None else stop)
         arrays = (a.T, b.T, a.o, b.o, P, p0, *mats, model.e_beta, model.F_g)
-        return ctypes.addressof(st), (a.T, b.T, a.o, b.o), (st, arrays, 4 * N + 2 * b.T.shape[1] + 8)
+        kind = tuple(getattr(st, name) for name, _ in _Switch._fields_ if name not in _SWITCH_VALUES)
+        kind += tuple(None if u is None else _addr(u) % 16 for u in arrays)
+        return ctypes.addressof(st), (a.T, b.T, a.o, b.o), (st, arrays, 4 * N + 2 * b.T.shape[1] + 8), kind
 
     def _switched(self, entry, system, x, v):
         """ds_switch of one cached entry (see :meth:`switch`): the reference's tuple, or None."""
-        addr, _, (st, _arrays, need) = entry
+        addr, _, (st, _arrays, need) = entry[:3]
         if not (_rows(x) and _rows(v)) or len(x) != st.ns or len(v) != st.ns:
             return None
         x2, v2, res, work = np.empty(st.nd), np.empty(st.nd), np.empty(4), np.empty(need)
