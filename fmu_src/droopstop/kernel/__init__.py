@@ -910,6 +910,7 @@ class Locator:
         self._switch = lib.ds_switch
         self._switch_verified = set()  # kinds of ds_switch operands found to be the reference's
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
+        self._loc_templates = {}  # (status, ..., events' kinds) -> a coupled phase's struct, see _phase
 
     def _reproduces_numpy(self, lib) -> bool:
         """Whether scipy's ddot and dgemv reproduce numpy's "@" here, bit for bit, on fixed vectors of
@@ -974,6 +975,20 @@ class Locator:
         if ph.diagonal and ph.omega is None:
             return None  # (no such phase is built; the reference would not know its stiffness either)
         n = ph.n
+        kinds = tuple((ev.falling, ev.inside, ev.load_row is not None) for ev in ph.events)
+        tkey = (ph.status, ph.diagonal, id(ph.M), id(ph.C), kinds)
+        template = None if ph.diagonal else self._loc_templates.get(tkey)
+        if template is not None and template[1][0] is ph.M and template[1][1] is ph.C:
+            # a coupled phase of another rotor-speed level: the status's struct with this level's
+            # stiffness, load and events' rows and offsets
+            buf, fields = _pack({"f": ph.f, "eoff": [ev.off for ev in ph.events] or [0.0]})
+            own = [_c(ev.row) for ev in ph.events] or [np.zeros(n)]
+            K, K_f = _stored(ph.K)
+            own.append(K)
+            rows = (ctypes.c_void_p * len(own[:-1]))(*(_ptr(a) for a in own[:-1]))
+            st = _LocPhase.from_buffer_copy(template[0])
+            st.f, st.eoff, st.K, st.K_f, st.E = fields["f"], fields["eoff"], _ptr(K), K_f, ctypes.addressof(rows)
+            return self._keep_phase(ph, st, (buf, template[1], own, rows))
         arrays = {"f": ph.f, "eoff": [ev.off for ev in ph.events] or [0.0]}
         if ph.diagonal:
             arrays["k_diag"] = ph.omega * ph.omega  # as NewmarkSolver._direct
@@ -1006,9 +1021,17 @@ class Locator:
         for name, value in fields.items():
             setattr(st, name, value)
         st.brentq, st.getrf, st.getrs, st.ddot, st.dgemv = self._fns
+        if not ph.diagonal:
+            if len(self._loc_templates) > 16:
+                self._loc_templates.pop(next(iter(self._loc_templates)))
+            self._loc_templates[tkey] = (_LocPhase.from_buffer_copy(st), (ph.M, ph.C, ints, own[-3:-1]))
+        return self._keep_phase(ph, st, (buf, ints, own, rows))
+
+    def _keep_phase(self, ph, st, arrays) -> int:
+        """Keep ``st`` (the _LocPhase of ``ph``) and the arrays it points to; its address."""
         if len(self._phases) > 64:
             self._phases.pop(next(iter(self._phases)))
-        self._phases[id(ph)] = (ctypes.addressof(st), (st, (buf, ints, own, rows), ph))
+        self._phases[id(ph)] = (ctypes.addressof(st), (st, arrays, ph))
         return self._phases[id(ph)][0]
 
     def operator(self, ph, h: float):
