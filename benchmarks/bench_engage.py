@@ -17,7 +17,9 @@ Measured side by side, alternating within each repeat (best and median reported)
   variables and packaging): what FMPy and pythonfmu cost by themselves.
 
 The kernel is switched per run with ``DROOPSTOP_KERNEL`` (``droopstop.kernel.reset``): the FMU
-runs in this process, so its core is this process's ``droopstop``.
+runs in this process, so its core is this process's ``droopstop``.  The process's compiled library
+and its Locator (whose one-time checks that scipy's BLAS reproduces numpy's take about 3.5 ms) are
+made before the timer, as a process makes them once (bench_first_run measures that first run).
 """
 
 from __future__ import annotations
@@ -62,6 +64,7 @@ def with_kernel(on: bool) -> None:
 
     os.environ["DROOPSTOP_KERNEL"] = "compiled" if on else "reference"
     kernel.reset()
+    kernel.locator()  # (the process's, with its one-time checks: made before a run is timed)
 
 
 def params(method):

@@ -53,7 +53,13 @@ import numpy as np
 
 from .build import Unit
 from .dynamics import Config
+from .kernel import RECORD
 from .threads import single
+
+# where a history row's outputs are in the compiled step's record
+_HA, _TD, _TV, _HR, _ME = (
+    RECORD[k] for k in ("hinge_angle", "tip_deflection", "tip_velocity", "hinge_rate", "mechanical")
+)
 
 __all__ = ["StopSchedule", "RotorInputs", "RotorRun", "RotorHistory", "MODAL_ERROR"]
 
@@ -241,8 +247,9 @@ class RotorRun:
         solver = self.unit.solver
         diss, loss, work = solver._books()
         k = self.kernel
-        if k is not None and k.current:  # the compiled step's record, as point_outputs reads it
-            beta, tip, tip_rate, beta_rate, mech = k.row()
+        if k is not None and solver.z is k.state_out:  # (k.current: the compiled step's record)
+            o = k.record
+            beta, tip, tip_rate, beta_rate, mech = o[_HA], o[_TD], o[_TV], o[_HR], o[_ME]
         else:
             y = self.point_outputs()
             beta, tip, tip_rate, beta_rate = y["hinge_angle"], y["tip_deflection"], y["tip_velocity"], y["hinge_rate"]

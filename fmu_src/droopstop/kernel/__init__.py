@@ -47,7 +47,6 @@ import ctypes
 import hashlib
 import logging
 import math
-import operator
 import os
 import platform
 import shutil
@@ -84,10 +83,6 @@ RECORD = {
     "root_moment": 6,
     "strain": NOUT,
 }
-#: the entries of a RotorRun history's row (KernelStep.row)
-_ROW = operator.itemgetter(
-    *(RECORD[k] for k in ("hinge_angle", "tip_deflection", "tip_velocity", "hinge_rate", "mechanical"))
-)
 
 # the plan's arrays as plain addresses (c_void_p fields take an int; a typed pointer field needs
 # a ctypes cast, 2 us each, a quarter of a plan's cost at every rotor-speed level)
@@ -327,6 +322,9 @@ class KernelStep:
         self._N = N
         # ctypes arrays: an item read is a Python float, no numpy scalar in between
         self._out = (ctypes.c_double * (NOUT + len(self.system.gauges)))()
+        #: the output array of the last step the kernel took (floats by position: RECORD), and the
+        #: state array that step left (current while it is still the solver's)
+        self.record = self._out
         self._books = (ctypes.c_double * 2)()
         # the held inputs and the fixed buffers, in one context (ds_step_ctx): a call passes five
         # addresses, not ten; u is written in one slice assignment (cheaper than numpy's, or items)
@@ -349,7 +347,7 @@ class KernelStep:
         # the reference's block lengths: a stacked operator of at most BLOCK steps, a communication
         # step in one product of at most FAST_STEPS
         self._block_steps, self._fast_steps = newmark.BLOCK, newmark.FAST_STEPS
-        self._z_out = None
+        self.state_out = None
         self._z_addr = 0
         self._slab, self._slab_addr, self._slab_used, self._slab_len = None, 0, 0, 0
 
@@ -652,7 +650,7 @@ class KernelStep:
         if need > self._work_len:
             self._grow(need)
         z0 = solver.z
-        if z0 is self._z_out:
+        if z0 is self.state_out:
             z0_addr = self._z_addr  # the state the last kernel step wrote
         elif z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
             return False
@@ -678,7 +676,7 @@ class KernelStep:
             # reference's single steps where an event may be, the kernel's steps between (_rest)
             return self._rest(t0, t_end, n0, h, k, at, z1_addr, size, has_load, omega)
         self._commit(at, z1_addr, size, n0, has_load)
-        self._z_out = solver.z
+        self.state_out = solver.z
         solver._h_last = h
         solver.t = t_end
         self.run.psi += omega * (t_end - t0)
@@ -738,7 +736,7 @@ class KernelStep:
             self.n_reference += 1
             solver.event_expected = True
             return False
-        self._z_out = None  # (the outputs of the last point: the reference's, from the state)
+        self.state_out = None  # (the outputs of the last point: the reference's, from the state)
         solver.t = t_end
         run.psi += omega * (t_end - t0)
         self.n_steps += 1
@@ -795,17 +793,7 @@ class KernelStep:
     @property
     def current(self) -> bool:
         """The solver is still at the point of the kernel's last step (its outputs are its)."""
-        return self.solver.z is self._z_out
-
-    def row(self) -> tuple:
-        """(hinge angle, tip deflection, tip velocity, hinge rate, mechanical energy) of the last
-        step the kernel took: the entries of :meth:`outputs` a RotorRun history records."""
-        return _ROW(self._out)
-
-    @property
-    def record(self):
-        """The output array of the last step the kernel took (floats by position: :data:`RECORD`)."""
-        return self._out
+        return self.solver.z is self.state_out
 
     def outputs(self) -> dict:
         """The outputs of the last step the kernel took (ImpactSystem.outputs' names)."""
