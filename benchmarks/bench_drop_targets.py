@@ -64,6 +64,37 @@ def event_time(model, method, modes) -> float:
     return spent[0]
 
 
+def compiled_floor(model, method, modes) -> tuple:
+    """Seconds inside the compiled block arithmetic alone (ds_blocks: the reference's event-free
+    blocks, its stacked operators' products, which drops keep to stay within round-off of the
+    reference) and inside the compiled event location (ds_first_event), in one drop: a floor under
+    the wall time that no Python around them can lower.  (0, 0) where the kernel is not loaded."""
+    import droopstop.kernel as K
+
+    loc = K.locator()
+    if loc is None:
+        return 0.0, 0.0
+    spent = [0.0, 0.0]
+    blocks, first = loc._blocks, loc._call
+
+    def timed(fn, i):
+        def call(*args):
+            tic = time.perf_counter()
+            try:
+                return fn(*args)
+            finally:
+                spent[i] += time.perf_counter() - tic
+
+        return call
+
+    loc._blocks, loc._call = timed(blocks, 0), timed(first, 1)
+    try:
+        drop(model, method, modes)
+    finally:
+        loc._blocks, loc._call = blocks, first
+    return spent[0], spent[1]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=7)
@@ -86,20 +117,27 @@ def main(argv=None) -> int:
         "",
         "The library's 1 s drop from 9.7 deg (model_blade, measured modal damping, outputs every 1 ms), "
         "the cases alternating within each repeat.  'single steps': the internal steps taken one by one "
-        "near events (detection, brentq location on the Newmark map, the switch), timed in a separate run.",
+        "near events (detection, brentq location on the Newmark map, the switch), timed in a separate run.  "
+        "'compiled blocks' and 'compiled location': the time inside ds_blocks (the reference's event-free "
+        "blocks, its stacked operators' products, in C) and inside ds_first_event alone, in another run "
+        "(best of 3): the arithmetic a drop cannot do without while it stays the reference's to round-off "
+        "(constraint 1), a floor under its wall time.",
         "",
-        "| method | modes | wall [ms] | target [ms] | internal steps | events | single steps [ms] | per event [ms] |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | modes | wall [ms] | target [ms] | internal steps | events | single steps [ms] | per event [ms] "
+        "| compiled blocks [ms] | compiled location [ms] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for method, modes, target in CASES:
         w = walls[(method, modes)]
         r = results[(method, modes)]
         ev = len(r.events)
         single = event_time(model, method, modes)
+        floors = [compiled_floor(model, method, modes) for _ in range(3)]
+        fb, fl = min(f[0] for f in floors), min(f[1] for f in floors)
         lines.append(
             f"| {method} | {modes} | {statistics.median(w) * 1e3:.1f} ({min(w) * 1e3:.1f}) | "
             f"{target if target else ''} | {r.meta['counters']['steps']} | {ev} | {single * 1e3:.1f} | "
-            f"{single / max(ev, 1) * 1e3:.2f} |"
+            f"{single / max(ev, 1) * 1e3:.2f} | {fb * 1e3:.2f} | {fl * 1e3:.2f} |"
         )
     return report(lines, args.write)
 
