@@ -230,7 +230,10 @@ class RotorRun:
                     status, message = "failed", msg
                     break
                 append(self._row())
-        cols = {name: np.array(col) for name, col in zip(RotorHistory.COLUMNS, zip(*rows))}
+        # (one conversion of the rows, then its columns; the status column as integers)
+        table = np.array(rows, dtype=float).T.copy()
+        cols = dict(zip(RotorHistory.COLUMNS, table))
+        cols["status"] = table[RotorHistory.COLUMNS.index("status")].astype(int)
         return RotorHistory(cols, list(solver.events), status, message, system.model.blade.length)
 
     def point_outputs(self) -> dict:
