@@ -108,6 +108,11 @@ static inline double dot(const double *a, const double *b, int n)
     return (s0 + s1) + (s2 + s3);
 }
 
+/* libm's pow itself, which Python's ** (and numpy's scalar **) call: through a volatile pointer,
+ * since the compiler makes pow(x, 2) into x * x, and libm's pow differs from that product in the
+ * last bit for some x (measured: ds_switch's stop energy, one state in 3200) */
+static double (*volatile libm_pow)(double, double) = pow;
+
 /* droopstop.events.hermite_dip: the parameter s in (0, 1) of the interpolant's extremum towards
  * the event side, or -1 when there is none */
 static double hermite_dip_at(double g0, double g1, double d0, double d1, int falling)
@@ -135,8 +140,8 @@ static double hermite_dip_at(double g0, double g1, double d0, double d1, int fal
         if (0.0 < s && s < 1.0) {
             double curv = 2 * a * s + b;
             if ((falling && curv > 0) || (!falling && curv < 0)) {
-                double p = (2 * pow(s, 3) - 3 * pow(s, 2) + 1) * g0 + (pow(s, 3) - 2 * pow(s, 2) + s) * d0 +
-                           (-2 * pow(s, 3) + 3 * pow(s, 2)) * g1 + (pow(s, 3) - pow(s, 2)) * d1;
+                double s2 = libm_pow(s, 2), s3 = libm_pow(s, 3);
+                double p = (2 * s3 - 3 * s2 + 1) * g0 + (s3 - 2 * s2 + s) * d0 + (-2 * s3 + 3 * s2) * g1 + (s3 - s2) * d1;
                 if ((falling && p <= 0) || (!falling && p > 0)) return s;
             }
         }
@@ -942,7 +947,7 @@ static void energy_terms(const ds_phase *fn, const ds_sw *s, const double *w, co
     double st = 0.0;
     if (has_stop) {
         double d = dot1(fn, w, s->e_beta, N) - stop;
-        st = 0.5 * s->K_beta * pow(d, 2.0); /* (Python's float ** 2: libm's pow) */
+        st = 0.5 * s->K_beta * libm_pow(d, 2.0); /* (Python's float ** 2) */
     }
     double el = 0.5 * quad_form(w, s->Kh, N);
     if (omega != 0.0) el += 0.5 * omega * omega * quad_form(w, s->KG, N);
