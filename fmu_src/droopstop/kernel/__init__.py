@@ -610,8 +610,8 @@ class KernelStep:
         new level's held load (has_load; without one the reference's set_config runs)."""
         solver, system = self.solver, self.system
         old = system.config
-        x, v = solver._state_xv()
-        w = system.physical(solver.contact, x, v)[0]
+        ph = system.phases[solver.contact]
+        w = ph.o + ph.T @ solver._state_xv()[0]  # (ImpactSystem.physical's displacement)
         model = system.model
         # (BladeModel.centrifugal_energy's potential, 1/2 Omega^2 w^T K_G w, at the two speeds in one
         # product: its einsum, twice, costs 1 % of a run-up)
