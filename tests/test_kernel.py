@@ -374,6 +374,10 @@ def test_the_compiled_switch_is_the_references_to_the_bit(engine, caplog):
                 n = system.phases[src].n
                 for k in range(200):
                     x, v = rng.standard_normal(n) * 1e-3, rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 1)
+                    if k % 2:  # (views 8 bytes off a 16-byte boundary, as x, v of a state z of odd n are)
+                        z = np.empty(2 * n + 1)
+                        z[1 : n + 1], z[n + 1 :] = x, v
+                        x, v = z[1 : n + 1], z[n + 1 :]
                     ref = system.switch_reference(src, dst, x, v)
                     got = loc.switch(system, src, dst, x, v)
                     assert got is not None and _bits(got) == _bits(ref), (method, omega, src, dst, k)

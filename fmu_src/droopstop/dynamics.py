@@ -303,8 +303,9 @@ class ImpactSystem:
         booked so, rather than by differencing energies of the same state evaluated in two bases
         (round-off that the stiff hub of a blade magnifies to 1e-11 of the energy).
 
-        Compiled where droopstop.kernel's Locator serves it (the same numbers, bit for bit, checked
-        at the first switch of each pair of statuses); :meth:`switch_reference` is the reference.
+        Compiled where droopstop.kernel's Locator serves it (the same numbers, bit for bit: checked
+        against the reference at the first switch of each kind of operands in the process, and
+        tested); :meth:`switch_reference` is the reference.
         """
         from .kernel import locator
 

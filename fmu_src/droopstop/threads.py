@@ -6,10 +6,10 @@ whose other core is busy, its threads wait for each other and a call costs 10-10
 another process ran; scipy's lu_solve 0.5 ms per call instead of 5 us).  :func:`single` limits the
 BLAS of this process to one thread while droopstop builds or solves, through threadpoolctl's
 controllers of the BLAS libraries loaded (found once; each use reads and sets their thread counts,
-about 2 us, where threadpoolctl's own ``limit`` gathers every library's information first, 11 us),
-and restores the caller's setting afterwards.  A single() inside another costs nothing, so a whole
-run opens one (RotorRun.history, a solver's advance_through).  Without threadpoolctl (an FMU host
-that lacks it) it does nothing.
+4 us, where threadpoolctl's own ``limit`` gathers every library's information first, 11 us), and
+restores the caller's setting afterwards.  A single() inside another costs nothing, so a whole run
+opens one (RotorRun.history, simulate_drop).  Without threadpoolctl (an FMU host that lacks it) it
+does nothing.
 """
 
 from __future__ import annotations

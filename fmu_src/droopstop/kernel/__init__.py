@@ -1095,8 +1095,8 @@ class Locator:
         from ..methods import Method, SwapOn
 
         scheme, model = system.scheme, system.model
-        kind = type(scheme).transfer
-        if kind is SwapOn.transfer:
+        transfer = type(scheme).transfer
+        if transfer is SwapOn.transfer:
             op = system.method_cache.get(("transfer", src, dst))
             if op is None:  # (the projection is made at the first transfer: make it)
                 zero = np.zeros(a.n)
@@ -1105,7 +1105,7 @@ class Locator:
                 if op is None:
                     return None
             P, p0 = op
-        elif kind is Method.transfer:
+        elif transfer is Method.transfer:
             P = p0 = None
         else:
             return None

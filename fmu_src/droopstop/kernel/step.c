@@ -996,7 +996,9 @@ int ds_switch(const ds_phase *fn, const ds_sw *s, const double *x, const double 
         res[2] = e_before - st_before;
         return 0;
     }
-    physical(fn, s->Td, s->Td_f, s->Td_ld, s->od, N, nd, x2, v2, w, wd);
+    /* (kept coordinates: the very arrays, as the reference's transfer hands them back; a BLAS
+     * kernel's order can depend on an operand's alignment) */
+    physical(fn, s->Td, s->Td_f, s->Td_ld, s->od, N, nd, s->transfer ? x2 : x, s->transfer ? v2 : v, w, wd);
     energy_terms(fn, s, w, wd, s->has_stop_d, s->stop_d, omega, t);
     double e_after = mechanical_sum(t);
     const double k2 = t[0];
