@@ -423,6 +423,130 @@ def test_the_compiled_switch_is_the_references_to_the_bit(engine, caplog):
 
 
 @pytest.mark.cpu_sensitive
+def test_the_compiled_single_step_is_the_references_to_the_bit(engine, monkeypatch):
+    """Locator.single (ds_single: NewmarkSolver._step_impl's trial step, event location and books in
+    C, the one-off steps by the direct formula) leaves every drop and engagement as the numpy
+    step does, bit for bit: outputs, events, books and counters, in diagonal phases (a parked rotor)
+    and coupled ones (a turning rotor), with and without a held load."""
+    import droopstop.shared as shared
+    from droopstop import BladeModel
+    from droopstop.drop import simulate_drop
+    from droopstop.presets import model_blade
+    from droopstop.units import DEG
+
+    engine("compiled")
+    model = BladeModel(model_blade(), 24)
+    calls = []
+    original = K.Locator.single
+
+    def counted(self, *args):
+        got = original(self, *args)
+        calls.append(got is not None)
+        return got
+
+    def runs():
+        shared.clear()  # (operators found in the process's store are not factorised again: not counted)
+        drops = [
+            simulate_drop(model.blade, a * DEG, meth, n, "modal", t_end=0.4, output_dt=1e-3, model=model)
+            for a, meth, n in ((9.7, "swap_on", 4), (5.2, "swap_on", 8), (9.7, "swap_off", 6))
+        ]
+        c = _engaging()
+        rows = []
+        for k in range(1200):
+            c.set_inputs({"rotor.speed": 0.3 * c.nominal_speed * k / 1200, "wind.u": 20.6, "blade.pitch": 0.052})
+            assert c.do_step(k * 0.005, 0.005)[0]
+            rows.append(list(c.outputs.values()))
+        keep = [(d.to_structured().tobytes(), repr(d.events), repr(d.meta["counters"])) for d in drops]
+        return keep, np.array(rows, float).tobytes(), repr(c.solver.events), c.solver.n_factorizations
+
+    monkeypatch.setattr(K.Locator, "single", counted)
+    fast = runs()
+    assert len(calls) > 100 and all(calls)  # (the compiled step served every single step)
+    monkeypatch.setattr(K.Locator, "single", lambda self, *args: None)
+    assert fast == runs()
+
+
+@pytest.mark.cpu_sensitive
+def test_each_compiled_single_step_is_the_references_to_the_bit(engine, monkeypatch):
+    """Every single step of a turning rotor's run-up (coupled phases, a held load) and of two drops
+    (diagonal phases), taken from the same state through Locator.single and through numpy: the same
+    state, time, books, contact status, events and factorisations, bit for bit; and from the states
+    of the run-up with their velocities scaled at random (300 more steps, a third of them one-off
+    shorter steps, the direct formula)."""
+    from droopstop import BladeModel
+    from droopstop.drop import simulate_drop
+    from droopstop.presets import model_blade
+    from droopstop.solvers.newmark import NewmarkSolver
+    from droopstop.units import DEG
+
+    engine("compiled")
+    rng = np.random.default_rng(5)
+    single, step_impl = K.Locator.single, NewmarkSolver._step_impl
+    seen = {"steps": 0, "events": 0, "diagonal": 0, "held": 0}
+
+    def taken(solver, h, compiled):
+        K.Locator.single = single if compiled else (lambda self, *args: None)
+        try:
+            ok, msg = step_impl(solver, h)
+        finally:
+            K.Locator.single = single
+        return ok, msg, solver.z.view(np.int64).tolist(), solver.t, solver.point()[2], solver.contact, \
+            repr(solver.events[-1:]), solver.n_factorizations, solver._zeno  # fmt: skip
+
+    def aligned_as(z):
+        """A copy of z at the same 16-byte alignment (rollback copies the state, and a BLAS
+        kernel's order of summation can depend on an operand's alignment)."""
+        buf = np.empty(len(z) + 2)
+        at = next(i for i in range(2) if (buf[i:].ctypes.data - z.ctypes.data) % 16 == 0)
+        out = buf[at : at + len(z)]
+        out[:] = z
+        return out
+
+    def both(solver, h):
+        if h == solver._h_last or h == solver.dt:  # (the operator made first: its factorisation
+            solver._operator(solver.contact, h)  # would be counted by whichever run made it)
+        cp, n_ev, phases = solver.checkpoint(), len(solver.events), solver.system.phases
+        ph = phases[solver.contact]
+        z0, f0 = solver.z, solver.f_held
+
+        def start():  # (the same state at the same alignments, the held load's projection made anew)
+            solver.rollback(cp)
+            del solver.events[n_ev:]
+            solver.z = aligned_as(z0)
+            solver.f_held = None if f0 is None else aligned_as(f0)
+
+        start()
+        fast = taken(solver, h, True)
+        start()
+        ref = taken(solver, h, False)
+        assert fast == ref, (solver.t, h)
+        seen["steps"] += 1
+        seen["events"] += ref[1] != ""
+        seen["diagonal"] += ph.diagonal
+        seen["held"] += solver.f_held is not None
+        return ref[:2]
+
+    monkeypatch.setattr(NewmarkSolver, "_step_impl", both)
+    model = BladeModel(model_blade(), 24)
+    for angle, method, modes in ((9.7, "swap_on", 4), (5.2, "swap_off", 6)):
+        assert simulate_drop(model.blade, angle * DEG, method, modes, "modal", t_end=0.3, model=model).ok
+    c = _engaging()
+    for k in range(1600):
+        c.set_inputs({"rotor.speed": 0.3 * c.nominal_speed * k / 1600, "wind.u": 20.6, "blade.pitch": 0.052})
+        assert c.do_step(k * 0.005, 0.005)[0]
+    assert seen["events"] > 20 and seen["diagonal"] > 20 and seen["held"] > 10, seen
+    solver = c.solver
+    for i in range(300):
+        cp, n_ev = solver.checkpoint(), len(solver.events)
+        ph = solver.system.phases[solver.contact]
+        solver.z = solver.z.copy()
+        solver.z[ph.n : 2 * ph.n] *= rng.uniform(-20.0, 20.0)
+        both(solver, solver.dt if i % 3 else solver.dt * rng.uniform(0.05, 1.0))
+        solver.rollback(cp)
+        del solver.events[n_ev:]
+
+
+@pytest.mark.cpu_sensitive
 def test_the_compiled_operator_is_the_references_to_the_bit(engine, monkeypatch):
     """Locator.operator (ds_operator: NewmarkSolver._build_operator of a coupled phase in C) gives
     the numpy reference's A, B and c bit for bit, in the same layouts (B by columns, as numpy's

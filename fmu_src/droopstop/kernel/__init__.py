@@ -67,7 +67,7 @@ __all__ = [
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 10
+VERSION = 11
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
 CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
 NOUT = 7  # outputs before the strains (step.c)
@@ -193,6 +193,10 @@ def _open(path: Path):
     lib.ds_dot.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int]
     lib.ds_switch.restype = ctypes.c_int
     lib.ds_switch.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_double] + [ctypes.c_void_p] * 4
+    lib.ds_single.restype = ctypes.c_int
+    lib.ds_single.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_int]
+    lib.ds_single.argtypes += [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
+    lib.ds_single.argtypes += [ctypes.c_double] + [ctypes.c_void_p] * 6
     return lib
 
 
@@ -896,6 +900,7 @@ class Locator:
         self.numpy_sums = self._sums_as_numpy(lib)
         self._fns_only.einsum_order = int(self.einsum_order)
         self._switch = lib.ds_switch
+        self._single = lib.ds_single
         self._switch_verified = set()  # kinds of ds_switch operands found to be the reference's
         self._phases = {}  # id(phase) -> (struct address, (struct, arrays, phase))
         self._loc_templates = {}  # (status, ..., events' kinds) -> a coupled phase's struct, see _phase
@@ -1159,6 +1164,48 @@ class Locator:
             if not scaled:
                 v2 = v
         return x2, v2, rate, e_before, e_after
+
+    def single(self, solver, ph, z0, h: float, cache: bool):
+        """NewmarkSolver._step_impl's arithmetic for a step of size h [s] from z0 (3n,) in phase
+        ``ph`` (ds_single: the trial step with the solver's operator, the first event as
+        :meth:`first_event` locates it, the books of the state kept), without external loads:
+        (event index or -1, or -3 for a trial state not finite; the state kept (3n,); its step,
+        dissipation and held load's work), or None where it does not serve (the reference takes
+        the step)."""
+        addr = self._phase(ph)
+        if addr is None or not self.numpy_bits or not _rows(z0) or z0.shape != (3 * ph.n,):
+            return None
+        if cache or (ph.key, h) in solver._ops:
+            A, B, c = solver._operator(solver.contact, h, cache)
+            if not (_rows(A) and _rows(c)):
+                return None
+            B_f = not _rows(B)
+            if B_f and not (B.flags.f_contiguous and B.dtype == np.float64):
+                return None  # (numpy's product of another layout: the reference's)
+        else:
+            A = B = c = None  # a one-off step: NewmarkSolver._direct's formula (sub_step)
+            B_f = False
+        C = ph.C
+        C_f = not _rows(C)
+        if C_f and not (C.flags.f_contiguous and C.dtype == np.float64):
+            return None
+        g = solver._held(ph)
+        if g is not None and not _rows(g):
+            return None
+        n = ph.n
+        lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
+        z, res = np.empty(3 * n), np.empty(3)
+        work, ipiv = np.empty(21 * n + n * n + 32), np.empty(n + 1, np.intc)
+        a_ipiv = _addr(ipiv)
+        with single():  # getrf/getrs: small matrices (droopstop.threads)
+            k = self._single(
+                addr, _ptr(A), 0, _ptr(B), int(B_f), _ptr(c), _addr(C), int(C_f), _ptr(g), _addr(z0), h,
+                _addr(lo), _addr(z), _addr(res), _addr(work), a_ipiv, a_ipiv + 4 * n,
+            )  # fmt: skip
+        if k == -2:
+            return None  # (the reference takes the step, and counts its own factorisations)
+        solver.n_factorizations += int(ipiv[n])
+        return k, z, res
 
     def first_event(self, solver, ph, z0, z1, h: float):
         """(event, h*, z*, None), None (no event in the step) or DECLINED, for the step of size h

@@ -33,7 +33,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 10
+#define DS_KERNEL_VERSION 11
 
 typedef struct {
     /* sizes */
@@ -1013,4 +1013,60 @@ int ds_switch(const ds_phase *fn, const ds_sw *s, const double *x, const double 
     }
     res[2] = e_after;
     return 0;
+}
+
+/* NewmarkSolver._step_impl of a step of size h with its operator (A, B, c), compiled (ds_single): the
+ * reference's arithmetic in its order, with numpy's BLAS for its "@":
+ *   z1 = (A z0 + c) [+ B g];  every z1 finite, else -3;  the first event in (0, h] (ds_first_event);
+ *   the state kept, z1 or z* at h*, and its books (NewmarkSolver._commit): vbar = 0.5 (v0 + v_k),
+ *   diss = h_k (vbar . (C vbar)), work = g . (x_k - x0) (with a held load g).
+ * A (3n x 3n), B (3n x n), C (n x n) by rows or (A_f, B_f, C_f) by columns; A NULL: a one-off step,
+ * z1 by the direct formula (sub_step).  res: h_k, diss, work.
+ * work: 21 n + n^2 + 32 doubles, ipiv: n ints.  Returns the event's index, -1 (none), -2 (declined:
+ * nothing to keep, the reference takes the step) or -3 (z1 not finite). */
+int ds_single(const ds_phase *ph, const double *A, int A_f, const double *B, int B_f, const double *c,
+              const double *C, int C_f, const double *g, const double *z0, double h, const double *lo,
+              double *z_out, double *res, double *work, int *ipiv, int *counts)
+{
+    const int n = ph->n, s = 3 * n;
+    const long s3 = (s + 1) / 2 * 2, sn = (n + 1) / 2 * 2;
+    double *z1 = aligned(work), *y = z1 + s3, *zs = y + s3, *vb = zs + s3, *cv = vb + sn, *dx = cv + sn;
+    double *loc_work = dx + sn;
+    double h_star = 0.0;
+    int direct = 0;
+    counts[0] = 0;
+    if (A) {
+        matvec_rows(ph, A, A_f, s, s, s, z0, y);
+        for (int i = 0; i < s; i++) z1[i] = y[i] + c[i];
+        if (g) {
+            matvec_rows(ph, B, B_f, s, n, B_f ? s : n, g, y);
+            for (int i = 0; i < s; i++) z1[i] = z1[i] + y[i];
+        }
+    } else {
+        /* a one-off step (NewmarkSolver._direct): the direct formula, as the location's sub-steps */
+        const long snn = ((long)n * n + 1) / 2 * 2;
+        ds_loc L0 = {ph, z0, NULL, g, lo, -1.0, zs, loc_work, loc_work + snn, ipiv, 0, 0, 0, 0};
+        const double *zd = sub_step(&L0, h);
+        if (zd == NULL) return -2;
+        memcpy(z1, zd, sizeof(double) * s);
+        direct = L0.n_direct;
+    }
+    for (int i = 0; i < s; i++)
+        if (!isfinite(z1[i])) return -3;
+    int k = ds_first_event(ph, z0, z1, h, g, lo, zs, &h_star, loc_work, ipiv, counts);
+    if (k == -2) return -2;
+    counts[0] += direct;
+    const double *zk = k < 0 ? z1 : (h_star == 0.0 ? z0 : zs);
+    const double hk = k < 0 ? h : h_star;
+    for (int i = 0; i < n; i++) vb[i] = 0.5 * (z0[n + i] + zk[n + i]);
+    matvec_rows(ph, C, C_f, n, n, n, vb, cv);
+    res[0] = hk;
+    res[1] = hk * dot1(ph, vb, cv, n);
+    res[2] = 0.0;
+    if (g) {
+        for (int i = 0; i < n; i++) dx[i] = zk[i] - z0[i];
+        res[2] = dot1(ph, g, dx, n);
+    }
+    memcpy(z_out, zk, sizeof(double) * s);
+    return k;
 }

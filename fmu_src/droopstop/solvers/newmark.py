@@ -712,7 +712,14 @@ class NewmarkSolver(ImpactSolver):
         z0, t0 = self.z, self.t
         # a one-off step (the last, shorter step to an output time after an event) is taken
         # directly rather than building and caching an operator that will not be used again
-        z1, fe1 = self._trial(self.contact, z0, t0, h, cache=h == self._h_last or h == self.dt)
+        cache = h == self._h_last or h == self.dt
+        loc = locator()
+        if loc is not None and not self.loads.active:
+            # the same arithmetic compiled (droopstop.kernel's Locator.single)
+            got = loc.single(self, ph, z0, h, cache)
+            if got is not None:
+                return self._compiled_step(ph, h, *got)
+        z1, fe1 = self._trial(self.contact, z0, t0, h, cache=cache)
         if not np.all(np.isfinite(z1)):
             return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
         hit = self._first_event(ph, z0, z1, h)
@@ -723,6 +730,29 @@ class NewmarkSolver(ImpactSolver):
         ev, h_star, z_star, fe_star = hit
         self._commit(ph, z0, z_star, h_star, fe_star)
         self._zeno = self._zeno + 1 if h_star < 1e-9 * self.dt else 0
+        if self._zeno > ZENO_LIMIT:
+            return False, f"contact chatter without progress at t = {self.t:.9g} s ({ZENO_LIMIT} events in a row)"
+        self._switch(ph, ev)
+        return True, f"{ev.kind} ({ev.stop}) at t = {self.t:.9g} s"
+
+    def _compiled_step(self, ph, h, k, z, res):
+        """The rest of :meth:`_step_impl` after Locator.single: its books committed as
+        :meth:`_commit` books them, then the event's switch (k its index, -1 none, -3 a trial state
+        not finite)."""
+        t0 = self.t
+        if k == -3:
+            return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
+        h_kept, diss, work = res.tolist()
+        self.dissipated += diss
+        if self.f_held is not None:
+            self.external_work += work
+        self.z = z
+        self.t = self.t + h_kept
+        if k < 0:
+            self._zeno = 0
+            return True, ""
+        ev = ph.events[k]
+        self._zeno = self._zeno + 1 if h_kept < 1e-9 * self.dt else 0
         if self._zeno > ZENO_LIMIT:
             return False, f"contact chatter without progress at t = {self.t:.9g} s ({ZENO_LIMIT} events in a row)"
         self._switch(ph, ev)
