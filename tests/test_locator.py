@@ -132,6 +132,9 @@ def test_every_located_event_is_the_references(engine, model, monkeypatch, metho
     monkeypatch.setattr(NM, "inside_hit", inside)
     monkeypatch.setattr(NM, "hermite_dip", dip)
     monkeypatch.setattr(NM.NewmarkSolver, "_first_event", both)
+    # the single steps through _first_event (Locator.single calls the same ds_first_event from C;
+    # tests/test_kernel.py compares its steps with the reference's)
+    monkeypatch.setattr(K.Locator, "single", lambda self, *args: None)
     kw = {"t_end": 0.2, "dt": 1e-5} if method == "physical" else {}
     assert _drop(model, method, modes, angle, **kw).ok
     assert seen["events"] >= 5 and seen["calls"] > seen["events"], seen
