@@ -67,7 +67,8 @@ def event_time(model, method, modes) -> float:
 def compiled_floor(model, method, modes) -> tuple:
     """Seconds inside the compiled block arithmetic alone (ds_blocks: the reference's event-free
     blocks, its stacked operators' products, which drops keep to stay within round-off of the
-    reference) and inside the compiled event location (ds_first_event), in one drop: a floor under
+    reference) and inside the compiled single steps with their event location (ds_single, and
+    ds_first_event where it is called alone), in one drop: a floor under
     the wall time that no Python around them can lower.  (0, 0) where the kernel is not loaded."""
     import droopstop.kernel as K
 
@@ -75,7 +76,7 @@ def compiled_floor(model, method, modes) -> tuple:
     if loc is None:
         return 0.0, 0.0
     spent = [0.0, 0.0]
-    blocks, first = loc._blocks, loc._call
+    blocks, first, single = loc._blocks, loc._call, loc._single
 
     def timed(fn, i):
         def call(*args):
@@ -87,11 +88,11 @@ def compiled_floor(model, method, modes) -> tuple:
 
         return call
 
-    loc._blocks, loc._call = timed(blocks, 0), timed(first, 1)
+    loc._blocks, loc._call, loc._single = timed(blocks, 0), timed(first, 1), timed(single, 1)
     try:
         drop(model, method, modes)
     finally:
-        loc._blocks, loc._call = blocks, first
+        loc._blocks, loc._call, loc._single = blocks, first, single
     return spent[0], spent[1]
 
 
@@ -118,13 +119,14 @@ def main(argv=None) -> int:
         "The library's 1 s drop from 9.7 deg (model_blade, measured modal damping, outputs every 1 ms), "
         "the cases alternating within each repeat.  'single steps': the internal steps taken one by one "
         "near events (detection, brentq location on the Newmark map, the switch), timed in a separate run.  "
-        "'compiled blocks' and 'compiled location': the time inside ds_blocks (the reference's event-free "
-        "blocks, its stacked operators' products, in C) and inside ds_first_event alone, in another run "
+        "'compiled blocks' and 'compiled single steps': the time inside ds_blocks (the reference's event-free "
+        "blocks, its stacked operators' products, in C) and inside ds_single (the single steps near events "
+        "with their location) alone, in another run "
         "(best of 3): the arithmetic a drop cannot do without while it stays the reference's to round-off "
         "(constraint 1), a floor under its wall time.",
         "",
         "| method | modes | wall [ms] | target [ms] | internal steps | events | single steps [ms] | per event [ms] "
-        "| compiled blocks [ms] | compiled location [ms] |",
+        "| compiled blocks [ms] | compiled single steps [ms] |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for method, modes, target in CASES:
