@@ -68,8 +68,10 @@ __all__ = [
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
 VERSION = 11
-#: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike
-CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math"]
+#: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike;
+#: loops unrolled (the short products of a step: ds_step 13.6 -> 12.6 ms in an engagement, the
+#: same operations in the same order, so the same numbers)
+CFLAGS = ["-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off", "-fno-fast-math", "-funroll-loops"]
 NOUT = 7  # outputs before the strains (step.c)
 #: where each entry of the library's record of a point (ImpactSystem.outputs' keys) is in the
 #: output array ds_step writes (step.c; the strains from "strain" on, one per gauge)
