@@ -26,7 +26,6 @@ All matrices are dense numpy arrays over the free DOFs (a blade has at most a fe
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -66,12 +65,6 @@ def assemble_vector(element_vecs: np.ndarray, dofs: np.ndarray, n_dof: int) -> n
     v = np.zeros(n_dof)
     np.add.at(v, dofs.ravel(), element_vecs.ravel())
     return v
-
-
-@dataclass(frozen=True)
-class _Point:
-    element: int
-    xi: float
 
 
 class BladeModel:
@@ -247,22 +240,14 @@ class BladeModel:
         full[self.mesh.w_dof(self.mesh.n_nodes - 1)] = 1.0
         return self.constraints.reduce_vector(full)
 
-    def _point(self, x: float) -> _Point:
-        k, xi = self.mesh.locate(x)
-        return _Point(k, xi)
-
     def _shape_row(self, x: float, derivative: int) -> np.ndarray:
         """Row vector r with d^k w / dx^k (x) = r @ w (k = ``derivative``: 0, 1 or 2), shape (n,),
         from the Hermite shape functions of the element that starts at or before x."""
-        p = self._point(x)
-        shapes = hermite(p.xi, self.mesh.lengths[p.element])[derivative]
-        full = np.zeros(self.mesh.n_dof)
-        full[self.dofs[p.element]] = shapes
-        return self.constraints.reduce_vector(full)
+        return self.shape_rows([x], derivative)[0]
 
     def shape_rows(self, xs, derivative: int) -> np.ndarray:
-        """:meth:`_shape_row` of several stations ``xs`` [m] at once, shape (len(xs), n): the same
-        numbers (the shape functions are elementwise), one evaluation instead of one per station."""
+        """:meth:`_shape_row` of several stations ``xs`` [m] at once, shape (len(xs), n): each row the
+        same numbers as the station's alone (the shape functions are elementwise)."""
         located = [self.mesh.locate(x) for x in np.atleast_1d(xs).tolist()]
         k = np.array([p[0] for p in located], dtype=int)
         xi = np.array([p[1] for p in located])
@@ -291,14 +276,13 @@ class BladeModel:
 
     def strain_row(self, x: float) -> np.ndarray:
         """Row vector r with upper-surface strain eps(x) = -(h/2) w''(x) = r @ w (eq. 2.28)."""
-        h = float(self.blade.thickness_table(x))
-        return -0.5 * h * self.curvature_row(x)
+        return self.strain_rows([x])[0]
 
     def strain_rows(self, stations) -> np.ndarray:
-        """Stacked strain rows for several stations [m], shape (n_s, n)."""
+        """Stacked strain rows (:meth:`strain_row`) for several stations [m], shape (n_s, n)."""
         xs = np.atleast_1d(stations)
         h = np.array([float(self.blade.thickness_table(x)) for x in xs.tolist()])
-        return (-0.5 * h)[:, None] * self.shape_rows(xs, 2)  # (strain_row's numbers, row by row)
+        return (-0.5 * h)[:, None] * self.shape_rows(xs, 2)
 
     def hinge_angle(self, w: np.ndarray) -> np.ndarray:
         """beta = w'_a - w'_b [rad] for state(s) ``w`` of shape (..., n)."""
