@@ -714,44 +714,34 @@ class NewmarkSolver(ImpactSolver):
         # directly rather than building and caching an operator that will not be used again
         cache = h == self._h_last or h == self.dt
         loc = locator()
-        if loc is not None and not self.loads.active:
-            # the same arithmetic compiled (droopstop.kernel's Locator.single)
-            got = loc.single(self, ph, z0, h, cache)
-            if got is not None:
-                return self._compiled_step(ph, h, *got)
-        z1, fe1 = self._trial(self.contact, z0, t0, h, cache=cache)
-        if not np.all(np.isfinite(z1)):
-            return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
-        hit = self._first_event(ph, z0, z1, h)
-        if hit is None:
-            self._commit(ph, z0, z1, h, fe1)
+        got = loc.single(self, ph, z0, h, cache) if loc is not None and not self.loads.active else None
+        if got is not None:
+            # the same arithmetic compiled (droopstop.kernel's Locator.single: the trial step, the
+            # first event, the state kept and its books, which are committed here as _commit does)
+            k, z1, res = got
+            if k == -3:
+                return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
+            h_kept, diss, work = res.tolist()
+            self.dissipated += diss
+            if self.f_held is not None:
+                self.external_work += work
+            self.z = z1
+            self.t = self.t + h_kept
+            ev = None if k < 0 else ph.events[k]
+        else:
+            z1, fe1 = self._trial(self.contact, z0, t0, h, cache=cache)
+            if not np.all(np.isfinite(z1)):
+                return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
+            hit = self._first_event(ph, z0, z1, h)
+            if hit is None:
+                self._commit(ph, z0, z1, h, fe1)
+                ev = None
+            else:
+                ev, h_kept, z_star, fe_star = hit
+                self._commit(ph, z0, z_star, h_kept, fe_star)
+        if ev is None:
             self._zeno = 0
             return True, ""
-        ev, h_star, z_star, fe_star = hit
-        self._commit(ph, z0, z_star, h_star, fe_star)
-        self._zeno = self._zeno + 1 if h_star < 1e-9 * self.dt else 0
-        if self._zeno > ZENO_LIMIT:
-            return False, f"contact chatter without progress at t = {self.t:.9g} s ({ZENO_LIMIT} events in a row)"
-        self._switch(ph, ev)
-        return True, f"{ev.kind} ({ev.stop}) at t = {self.t:.9g} s"
-
-    def _compiled_step(self, ph, h, k, z, res):
-        """The rest of :meth:`_step_impl` after Locator.single: its books committed as
-        :meth:`_commit` books them, then the event's switch (k its index, -1 none, -3 a trial state
-        not finite)."""
-        t0 = self.t
-        if k == -3:
-            return False, f"non-finite state after a step of {h:.3g} s at t = {t0:.9g} s"
-        h_kept, diss, work = res.tolist()
-        self.dissipated += diss
-        if self.f_held is not None:
-            self.external_work += work
-        self.z = z
-        self.t = self.t + h_kept
-        if k < 0:
-            self._zeno = 0
-            return True, ""
-        ev = ph.events[k]
         self._zeno = self._zeno + 1 if h_kept < 1e-9 * self.dt else 0
         if self._zeno > ZENO_LIMIT:
             return False, f"contact chatter without progress at t = {self.t:.9g} s ({ZENO_LIMIT} events in a row)"
