@@ -250,7 +250,7 @@ class RotorRun:
         solver = self.unit.solver
         diss, loss, work = solver._books()
         k = self.kernel
-        if k is not None and solver.z is k.state_out:  # (k.current: the compiled step's record)
+        if k is not None and k.current:  # the compiled step's record, as point_outputs reads it
             o = k.record
             beta, tip, tip_rate, beta_rate, mech = o[_HA], o[_TD], o[_TV], o[_HR], o[_ME]
         else:

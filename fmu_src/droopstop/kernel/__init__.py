@@ -328,8 +328,7 @@ class KernelStep:
         self._N = N
         # ctypes arrays: an item read is a Python float, no numpy scalar in between
         self._out = (ctypes.c_double * (NOUT + len(self.system.gauges)))()
-        #: the output array of the last step the kernel took (floats by position: RECORD), and the
-        #: state array that step left (current while it is still the solver's)
+        #: the output array of the last step the kernel took (floats by position: RECORD)
         self.record = self._out
         self._books = (ctypes.c_double * 2)()
         # the held inputs and the fixed buffers, in one context (ds_step_ctx): a call passes five
@@ -353,7 +352,7 @@ class KernelStep:
         # the reference's block lengths: a stacked operator of at most BLOCK steps, a communication
         # step in one product of at most FAST_STEPS
         self._block_steps, self._fast_steps = newmark.BLOCK, newmark.FAST_STEPS
-        self.state_out = None
+        self._z_out = None
         self._z_addr = 0
         self._slab, self._slab_addr, self._slab_used, self._slab_len = None, 0, 0, 0
 
@@ -656,7 +655,7 @@ class KernelStep:
         if need > self._work_len:
             self._grow(need)
         z0 = solver.z
-        if z0 is self.state_out:
+        if z0 is self._z_out:
             z0_addr = self._z_addr  # the state the last kernel step wrote
         elif z0.dtype != np.float64 or not z0.flags.c_contiguous or z0.shape != (size,):
             return False
@@ -682,7 +681,7 @@ class KernelStep:
             # reference's single steps where an event may be, the kernel's steps between (_rest)
             return self._rest(t0, t_end, n0, h, k, at, z1_addr, size, has_load, omega)
         self._commit(at, z1_addr, size, n0, has_load)
-        self.state_out = solver.z
+        self._z_out = solver.z
         solver._h_last = h
         solver.t = t_end
         self.run.psi += omega * (t_end - t0)
@@ -742,7 +741,7 @@ class KernelStep:
             self.n_reference += 1
             solver.event_expected = True
             return False
-        self.state_out = None  # (the outputs of the last point: the reference's, from the state)
+        self._z_out = None  # (the outputs of the last point: the reference's, from the state)
         solver.t = t_end
         run.psi += omega * (t_end - t0)
         self.n_steps += 1
@@ -799,7 +798,7 @@ class KernelStep:
     @property
     def current(self) -> bool:
         """The solver is still at the point of the kernel's last step (its outputs are its)."""
-        return self.solver.z is self.state_out
+        return self.solver.z is self._z_out
 
     def outputs(self) -> dict:
         """The outputs of the last step the kernel took (ImpactSystem.outputs' names)."""
