@@ -1194,7 +1194,7 @@ class Locator:
         if g is not None and not _rows(g):
             return None
         n = ph.n
-        lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
+        lo = _event_loads(solver, ph)
         z, res = np.empty(3 * n), np.empty(3)
         work, ipiv = np.empty(21 * n + n * n + 32), np.empty(n + 1, np.intc)
         a_ipiv = _addr(ipiv)
@@ -1218,7 +1218,7 @@ class Locator:
         g = solver._held(ph)
         if g is not None and (g.dtype != np.float64 or not g.flags.c_contiguous):
             g = _c(g)
-        lo = np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
+        lo = _event_loads(solver, ph)
         # everything the call writes is this call's own (ctypes releases the GIL: another thread's
         # location may run meanwhile): z* (3n), h*, then the sub-step's work (8n + n^2 + 12); the
         # pivots (n), then the count of sub-step solves
@@ -1324,6 +1324,12 @@ class Locator:
             solver.z = z.copy()
             solver.n_steps += done
         return done, snaps[: n_snaps.value]
+
+
+def _event_loads(solver, ph) -> np.ndarray:
+    """The loads load_row . F of the events of phase ``ph`` now (n_ev,; one 0 without events): the
+    part of each event's gap the held load makes (NewmarkSolver._event_load)."""
+    return np.array([solver._event_load(ev, solver.t) for ev in ph.events] or [0.0])
 
 
 def _rows(a) -> bool:
