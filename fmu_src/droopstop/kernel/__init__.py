@@ -969,38 +969,35 @@ class Locator:
         if ph.diagonal and ph.omega is None:
             return None  # (no such phase is built; the reference would not know its stiffness either)
         n = ph.n
+        # what a rotor-speed level changes: the load, the events' offsets and rows (the reference's
+        # own arrays for the products: their addresses' alignment can decide a BLAS kernel's order
+        # of summation, step.c's dot1)
+        arrays = {"f": ph.f, "eoff": [ev.off for ev in ph.events] or [0.0]}
+        if ph.diagonal:
+            arrays["k_diag"] = ph.omega * ph.omega  # as NewmarkSolver._direct
+        buf, fields = _pack(arrays)
+        own = [_c(ev.row) for ev in ph.events] or [np.zeros(n)]
+        rows = (ctypes.c_void_p * len(own))(*(_ptr(a) for a in own))
+        fields["E"] = ctypes.addressof(rows)
         kinds = tuple((ev.falling, ev.inside, ev.load_row is not None) for ev in ph.events)
         tkey = (ph.status, ph.diagonal, id(ph.M), id(ph.C), kinds)
         template = None if ph.diagonal else self._loc_templates.get(tkey)
         if template is not None and template[1][0] is ph.M and template[1][1] is ph.C:
             # a coupled phase of another rotor-speed level: the status's struct with this level's
             # stiffness, load and events' rows and offsets
-            buf, fields = _pack({"f": ph.f, "eoff": [ev.off for ev in ph.events] or [0.0]})
-            own = [_c(ev.row) for ev in ph.events] or [np.zeros(n)]
             K, K_f = _stored(ph.K)
-            own.append(K)
-            rows = (ctypes.c_void_p * len(own[:-1]))(*(_ptr(a) for a in own[:-1]))
             st = _LocPhase.from_buffer_copy(template[0])
-            st.f, st.eoff, st.K, st.K_f, st.E = fields["f"], fields["eoff"], _ptr(K), K_f, ctypes.addressof(rows)
-            return self._keep_phase(ph, st, (buf, template[1], own, rows))
-        arrays = {"f": ph.f, "eoff": [ev.off for ev in ph.events] or [0.0]}
+            st.f, st.eoff, st.E, st.K, st.K_f = fields["f"], fields["eoff"], fields["E"], _ptr(K), K_f
+            return self._keep_phase(ph, st, (buf, template[1], own, rows, K))
+        mats, orders = [], {}
         if ph.diagonal:
-            arrays["k_diag"] = ph.omega * ph.omega  # as NewmarkSolver._direct
-        buf, fields = _pack(arrays)
-        # the matrices and the event rows of the products: the reference's own arrays (their
-        # addresses' alignment can decide a BLAS kernel's order of summation, step.c's dot1)
-        own = [_c(ev.row) for ev in ph.events] or [np.zeros(n)]
-        orders = {}
-        if ph.diagonal:
-            own.append(_c(ph.c_diag))
-            fields["c_diag"] = _ptr(own[-1])
+            mats.append(_c(ph.c_diag))
+            fields["c_diag"] = _ptr(mats[-1])
         else:
             for name in ("M", "C", "K"):
                 a, fortran = _stored(getattr(ph, name))
-                own.append(a)
+                mats.append(a)
                 fields[name], orders[f"{name}_f"] = _ptr(a), fortran
-        rows = (ctypes.c_void_p * len(ph.events or [0]))(*(_ptr(a) for a in own[: max(1, len(ph.events))]))
-        fields["E"] = ctypes.addressof(rows)
         ints = {
             "falling": _c([int(ev.falling) for ev in ph.events] or [0], np.intc),
             "inside": _c([int(ev.inside) for ev in ph.events] or [0], np.intc),
@@ -1018,8 +1015,8 @@ class Locator:
         if not ph.diagonal:
             if len(self._loc_templates) > 16:
                 self._loc_templates.pop(next(iter(self._loc_templates)))
-            self._loc_templates[tkey] = (_LocPhase.from_buffer_copy(st), (ph.M, ph.C, ints, own[-3:-1]))
-        return self._keep_phase(ph, st, (buf, ints, own, rows))
+            self._loc_templates[tkey] = (_LocPhase.from_buffer_copy(st), (ph.M, ph.C, ints, mats[:2]))
+        return self._keep_phase(ph, st, (buf, ints, own, rows, mats))
 
     def _keep_phase(self, ph, st, arrays) -> int:
         """Keep ``st`` (the _LocPhase of ``ph``) and the arrays it points to; its address."""
