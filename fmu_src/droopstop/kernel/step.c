@@ -965,7 +965,7 @@ static void physical(const ds_phase *fn, const double *T, int T_f, int ld, const
 {
     matvec_rows(fn, T, T_f, N, n, ld, x, w);
     for (int k = 0; k < N; k++) w[k] = o[k] + w[k];
-    if (v) matvec_rows(fn, T, T_f, N, n, ld, v, wd);
+    matvec_rows(fn, T, T_f, N, n, ld, v, wd);
 }
 
 /* x, v (ns each) -> x2, v2 (nd each); res: hinge rate, E before, E after, 1 if v2 was scaled.
