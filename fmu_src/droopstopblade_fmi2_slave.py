@@ -454,7 +454,8 @@ class DroopStopBlade(Fmi2Slave):
 
     # ------------------------------------------------------------------ outputs for the guard
     def _find_guard(self):
-        """(publish, output names in the guard's order, their count) when this instance runs behind
+        """(publish, a picker of the outputs in the guard's order, the ctypes copy they go into, its
+        address, their count) when this instance runs behind
         the FMU's compiled guard (fmu_src/guard: "outputs answered here"), else None: the class
         alone (tests of the adapter), or a guard that does not list exactly the outputs."""
         if not self.resources:
