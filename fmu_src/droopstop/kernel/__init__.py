@@ -63,11 +63,12 @@ from ..threads import single
 
 __all__ = [
     "load", "status", "KernelStep", "Locator", "locator", "SOURCE", "library_name", "compile_to", "reset", "RECORD",
+    "ExactScan", "exact_scan",
 ]  # fmt: skip
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 11
+VERSION = 12
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike;
 #: loops unrolled (the short products of a step: ds_step 13.6 -> 12.6 ms in an engagement, the
 #: same operations in the same order, so the same numbers)
@@ -160,7 +161,7 @@ _STATE = {"lib": None, "tried": False, "why": "", "loc": None, "loc_tried": Fals
 
 def reset() -> None:
     """Forget the loaded kernel (the next :func:`load` looks again; for tests)."""
-    _STATE.update(lib=None, tried=False, why="", loc=None, loc_tried=False)
+    _STATE.update(lib=None, tried=False, why="", loc=None, loc_tried=False, xscan=None)
 
 
 def _open(path: Path):
@@ -199,6 +200,9 @@ def _open(path: Path):
     lib.ds_single.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_int]
     lib.ds_single.argtypes += [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
     lib.ds_single.argtypes += [ctypes.c_double] + [ctypes.c_void_p] * 6
+    lib.ds_exact_scan.restype = ctypes.c_int
+    lib.ds_exact_scan.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 3
+    lib.ds_exact_scan.argtypes += [ctypes.c_void_p] * 2
     return lib
 
 
@@ -1356,3 +1360,77 @@ def locator():
         except OSError as exc:
             LOG.warning("the compiled event location is not available (%s); the numpy reference locates events", exc)
     return _STATE["loc"]
+
+
+class _XScan(ctypes.Structure):
+    _fields_ = (
+        [(k, ctypes.c_int) for k in ("nt", "m", "falling")]
+        + [(k, _D) for k in ("lre", "lim", "are", "aim", "bre", "bim", "amag", "bmag")]
+        + [("pg", ctypes.c_double * 4), ("pd", ctypes.c_double * 3)]
+        + [("ag", ctypes.c_double * 4), ("ad", ctypes.c_double * 3)]
+    )
+
+
+class ExactScan:
+    """The exact method's event-search window compiled (ds_exact_scan): the reference's decisions
+    for a window of samples (ExactModalSolver._scan at depth 0: the crossed and the suspicious
+    intervals, in order), each certified against the reference's last bits, or None where one is
+    not (step.c's comment: the solver then scans that window with the reference).  Stateless
+    apart from its counters; one per process."""
+
+    def __init__(self, lib):
+        self._call = lib.ds_exact_scan
+        self._cand = np.empty(1025, dtype=np.intc)
+        self._ga = ctypes.c_double()
+        self._ga_addr = ctypes.addressof(self._ga)
+        self.windows = 0  #: windows scanned here
+        self.uncertain = 0  #: of them, windows left to the reference (a decision not certain)
+
+    def prepare(self, terms, row, off: float, l0: float, l1: float, falling: bool, m: int):
+        """The event's gap in the form step.c reads, from ModalSolution.terms ``terms``, the event's
+        row (m,) and offset, and the load's part of the gap l0 + l1 s: an opaque handle."""
+        lam, amp, amp_d, mode, P, Pd = terms
+        r = row[mode]
+        ra = np.abs(r)
+        a, b = r * amp, r * amp_d
+        size = lambda z: np.abs(z.real) + np.abs(z.imag)  # noqa: E731
+        arrays = [_c(v) for v in (lam.real, lam.imag, a.real, a.imag, b.real, b.imag)]
+        arrays += [ra * size(amp), ra * (size(amp_d) + np.abs(lam) * size(amp))]
+        x = _XScan(len(lam), m, int(bool(falling)), *(_addr(v) if len(v) else None for v in arrays))
+        pg, pd = row @ P.T, row @ Pd.T
+        ar = np.abs(row)
+        ag, ad = ar @ np.abs(P).T, ar @ np.abs(Pd).T
+        pg[0] += off + l0
+        pg[1] += l1
+        pd[0] += l1
+        ag[0] += abs(off) + abs(l0)
+        ag[1] += abs(l1)
+        ad[0] += abs(l1)
+        x.pg[:], x.pd[:], x.ag[:], x.ad[:] = pg.tolist(), pd.tolist(), ag.tolist(), ad.tolist()
+        return x, arrays
+
+    def scan(self, handle, s, d: float, g_start: float, g4: float):
+        """(candidates, ga) for the window's samples ``s`` (the reference's array) with spacing ``d``
+        [s]: the candidate intervals as 2 i + 1 (crossed, the last) or 2 i (suspicious), and the gap
+        at the crossed interval's start; or None (not certain: the reference's window)."""
+        ns = len(s)
+        if ns > len(self._cand):
+            self._cand = np.empty(ns, dtype=np.intc)
+        self.windows += 1
+        n = self._call(ctypes.addressof(handle[0]), _addr(s), ns, d, g_start, g4, _addr(self._cand), self._ga_addr)
+        if n < 0:
+            self.uncertain += 1
+            return None
+        return self._cand[:n].tolist(), self._ga.value
+
+
+def exact_scan():
+    """The process's :class:`ExactScan`, or None (the reference scans: ``DROOPSTOP_KERNEL=reference``
+    or no compiled kernel)."""
+    got = _STATE.get("xscan")
+    if got is None:
+        lib = load()
+        if lib is None:
+            return None
+        got = _STATE["xscan"] = ExactScan(lib)
+    return got

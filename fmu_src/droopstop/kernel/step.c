@@ -33,7 +33,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 11
+#define DS_KERNEL_VERSION 12
 
 typedef struct {
     /* sizes */
@@ -1069,4 +1069,205 @@ int ds_single(const ds_phase *ph, const double *A, int A_f, const double *B, int
     }
     memcpy(z_out, zk, sizeof(double) * s);
     return k;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The exact method's event-search window: droopstop.solvers.exact.ExactModalSolver._scan at depth 0,
+ * with the reference's decisions, certified.
+ *
+ * Between contacts the gap of one event is a sum of exponentials and a polynomial (the closed form
+ * of ModalSolution.terms, each mode's row folded in):
+ *
+ *   g(s) = P(s) + sum_t Re(a_t e^(lambda_t s)),   g'(s) = P_d(s) + sum_t Re(b_t e^(lambda_t s))
+ *
+ * Here e^(lambda s) is advanced from sample to sample by one complex product (e^(lambda d) once per
+ * window; e^(lambda s) directly at the window's first two samples and its last), where the
+ * reference evaluates exp, cos and sin at every sample and mode.  So the values differ from the
+ * reference's in their last bits.  Each sample's value therefore carries a bound delta on
+ * |this - reference| (both from exact arithmetic, window-wide, generous):
+ *
+ *   delta = 2 (m + 16) eps [sum_t |a_t| e^(Re lambda_t s) (2 |lambda_t| s_end + 8 J + 32)
+ *                           + 16 sum_k |P|_k s_end^k]       (J samples; and likewise for g')
+ *
+ * and a decision of the reference (crossed, the safe side, suspicious: exact.py's _scan) is taken
+ * only where the values decide it whatever the reference's last bits are:
+ *  - a sign, where |g| > delta (the phase start's sample is the reference's own g_start, exact);
+ *  - 'suspicious' (the cubic Hermite interpolant within err = g4 h^4 / 384 of the event side):
+ *    surely so when an end value is, surely not when a lower (upper) bound of the interpolant,
+ *    its Bezier control points refined by up to three halvings, minus delta, minus the
+ *    reference's own rounding of hermite_extremum (32 eps of its inputs), clears err.
+ * Where neither is sure, the window is the reference's (returns -1).
+ *
+ * s: the window's ns sample times (the reference's array: k d, the first and last clipped); g_start: g(0), exact; g4: the bound of
+ * |g''''|.  cand: the reference's candidate intervals in order, 2 i + 1 for a crossing of [s_i,
+ * s_(i+1)] (the last; *ga its start value, whose sign the reference's refinement reads) and 2 i
+ * for a suspicious one.  Returns their count, or -1 (uncertain: run the reference's window).
+ * --------------------------------------------------------------------------------------------- */
+typedef struct {
+    int nt, m, falling;
+    const double *lre, *lim;     /* nt: lambda_t [1/s] */
+    const double *are, *aim;     /* nt: the gap's amplitudes a_t */
+    const double *bre, *bim;     /* nt: the rate's amplitudes b_t [1/s] */
+    const double *amag, *bmag;   /* nt: bounds of |a_t| and |b_t| with their rounding */
+    double pg[4], pd[3];         /* P(s) = pg0 + pg1 s + pg2 s^2 + pg3 s^3 (offsets, loads), P_d(s) */
+    double ag[4], ad[3];         /* the sums of the absolute values behind each coefficient */
+} ds_xscan;
+
+static void x_direct(const ds_xscan *x, double s, double *zr, double *zi)
+{
+    for (int t = 0; t < x->nt; t++) {
+        double e = exp(x->lre[t] * s), a = x->lim[t] * s;
+        zr[t] = e * cos(a);
+        zi[t] = e * sin(a);
+    }
+}
+
+static void x_value(const ds_xscan *x, double s, const double *zr, const double *zi, double *g, double *d)
+{
+    double G = x->pg[0] + s * (x->pg[1] + s * (x->pg[2] + s * x->pg[3]));
+    double D = x->pd[0] + s * (x->pd[1] + s * x->pd[2]);
+    for (int t = 0; t < x->nt; t++) {
+        G += x->are[t] * zr[t] - x->aim[t] * zi[t];
+        D += x->bre[t] * zr[t] - x->bim[t] * zi[t];
+    }
+    *g = G;
+    *d = D;
+}
+
+/* the minimum (lower = 1) or maximum of the Bezier control points of a cubic, refined by halving
+ * (de Casteljau) `levels` times: a bound of the cubic on [0, 1] */
+static double bezier_bound(double p0, double p1, double p2, double p3, int levels, int lower)
+{
+    if (levels == 0) {
+        double a = lower ? fmin(p0, p1) : fmax(p0, p1), b = lower ? fmin(p2, p3) : fmax(p2, p3);
+        return lower ? fmin(a, b) : fmax(a, b);
+    }
+    double q0 = 0.5 * (p0 + p1), q1 = 0.5 * (p1 + p2), q2 = 0.5 * (p2 + p3);
+    double r0 = 0.5 * (q0 + q1), r1 = 0.5 * (q1 + q2), mid = 0.5 * (r0 + r1);
+    double a = bezier_bound(p0, q0, r0, mid, levels - 1, lower), b = bezier_bound(mid, r1, q2, p3, levels - 1, lower);
+    return lower ? fmin(a, b) : fmax(a, b);
+}
+
+/* +1: surely > 0, -1: surely <= 0, 0: not sure, for a value within del of the reference's */
+static int x_sign(double g, double del)
+{
+    if (g > del)
+        return 1;
+    if (g < -del || (del == 0.0 && g <= 0.0))
+        return -1;
+    return 0;
+}
+
+/* whether the reference finds [a, b] suspicious: 1 yes, 0 no, -1 not sure (module comment) */
+static int x_suspicious(int falling, double ga, double gb, double da, double db, double h, double dela,
+                        double delb, double dg, double dd, double g4)
+{
+    double err = g4 * h * h * h * h / 384.0, lo = err * (1.0 - 1e-12), hi = err * (1.0 + 1e-12);
+    double m0 = da * h, m1 = db * h;
+    double slack = dg + h * dd / 3.0 + 32.0 * DS_EPS * (fabs(ga) + fabs(gb) + fabs(m0) + fabs(m1));
+    double p1 = ga + m0 / 3.0, p2 = gb - m1 / 3.0;
+    if (falling) {  /* ext = the minimum; suspicious when ext - err <= 0 */
+        if (fmin(ga + dela, gb + delb) <= lo)
+            return 1;
+        for (int levels = 0; levels <= 3; levels++)
+            if (bezier_bound(ga, p1, p2, gb, levels, 1) - slack > hi)
+                return 0;
+    } else {  /* ext = the maximum; suspicious when ext + err > 0 */
+        if (fmax(ga - dela, gb - delb) + lo > 0.0)
+            return 1;
+        for (int levels = 0; levels <= 3; levels++)
+            if (bezier_bound(ga, p1, p2, gb, levels, 0) + slack + hi < 0.0)
+                return 0;
+    }
+    return -1;
+}
+
+int ds_exact_scan(const ds_xscan *x, const double *s, int ns, double d, double g_start, double g4, int *cand,
+                  double *ga_out)
+{
+    int nt = x->nt, n = 0;
+    if (ns < 2)
+        return 0;
+    double zr[nt > 0 ? nt : 1], zi[nt > 0 ? nt : 1], wr[nt > 0 ? nt : 1], wi[nt > 0 ? nt : 1];
+    double s_a = s[0], s_b = s[ns - 1], J = ns - 1;
+    double bg = 0.0, bd = 0.0;
+    for (int t = 0; t < nt; t++) {
+        double lam = hypot(x->lre[t], x->lim[t]);
+        double e = exp(fmax(x->lre[t] * s_a, x->lre[t] * s_b)), f = 2.0 * lam * s_b + 8.0 * J + 32.0;
+        bg += x->amag[t] * e * f;
+        bd += x->bmag[t] * e * f;
+    }
+    bg += 16.0 * (x->ag[0] + s_b * (x->ag[1] + s_b * (x->ag[2] + s_b * x->ag[3])));
+    bd += 16.0 * (x->ad[0] + s_b * (x->ad[1] + s_b * x->ad[2]));
+    double F = 2.0 * (x->m + 16) * DS_EPS, dg = F * bg, dd = F * bd;
+    if (!(dg < INFINITY && dd < INFINITY))
+        return -1;
+    /* e^(lambda d) of the grid's spacing d: the samples between the first and the last are k d */
+    if (ns > 2)
+        for (int t = 0; t < nt; t++) {
+            double e = exp(x->lre[t] * d), a = x->lim[t] * d;
+            wr[t] = e * cos(a);
+            wi[t] = e * sin(a);
+        }
+    double ga, da, gb, db;
+    x_direct(x, s[0], zr, zi);
+    x_value(x, s[0], zr, zi, &ga, &da);
+    double dela = dg;
+    if (s[0] == 0.0) { /* the reference's own value at the phase start */
+        ga = g_start;
+        dela = 0.0;
+    }
+    for (int j = 1; j < ns; j++) {
+        if (j == 1 || j == ns - 1)
+            x_direct(x, s[j], zr, zi);
+        else
+            for (int t = 0; t < nt; t++) {
+                double r = zr[t] * wr[t] - zi[t] * wi[t];
+                zi[t] = zr[t] * wi[t] + zi[t] * wr[t];
+                zr[t] = r;
+            }
+        x_value(x, s[j], zr, zi, &gb, &db);
+        int i = j - 1, sa = x_sign(ga, dela), sb;
+        if (x->falling) {  /* crossed: ga > 0 >= gb; the safe side: ga > 0 */
+            if (sa == 0)
+                return -1;
+            if (sa > 0) {
+                sb = x_sign(gb, dg);
+                if (sb == 0)
+                    return -1;
+                if (sb < 0) {
+                    cand[n++] = 2 * i + 1;
+                    *ga_out = ga;
+                    return n;
+                }
+                int k = x_suspicious(1, ga, gb, da, db, s[j] - s[i], dela, dg, dg, dd, g4);
+                if (k < 0)
+                    return -1;
+                if (k)
+                    cand[n++] = 2 * i;
+            }
+        } else {  /* crossed: ga <= 0 < gb; the safe side: ga <= 0 */
+            if (sa == 0)
+                return -1;
+            if (sa < 0) {
+                sb = x_sign(gb, dg);
+                if (sb == 0)
+                    return -1;
+                if (sb > 0) {
+                    cand[n++] = 2 * i + 1;
+                    *ga_out = ga;
+                    return n;
+                }
+                int k = x_suspicious(0, ga, gb, da, db, s[j] - s[i], dela, dg, dg, dd, g4);
+                if (k < 0)
+                    return -1;
+                if (k)
+                    cand[n++] = 2 * i;
+            }
+        }
+        ga = gb;
+        da = db;
+        dela = dg;
+    }
+    return n;
 }

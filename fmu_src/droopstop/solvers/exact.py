@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..events import fired, hermite_extremum, locate
+from ..kernel import exact_scan
 from .base import RUNNING, ImpactSolver
 
 if TYPE_CHECKING:
@@ -110,6 +111,51 @@ class ModalSolution:
             self._amp = (A - 1j * B, (-S * A + W * B) - 1j * (-S * B - W * A))
             self._u0 = (A, -S * A + W * B)  # u(0), u'(0)
             self._inv_w2 = np.where(pos, 1.0 / wp**2, 0.0)
+
+    def terms(self):
+        """The closed form as exponentials and a polynomial, for the compiled event search
+        (droopstop.kernel.ExactScan), or None where a mode is critically damped or a damped rigid one::
+
+            q(s) = P[0] + P[1] s + P[2] s^2 + P[3] s^3 + Re(amp e^(lam s)),
+            q'(s) = Pd[0] + Pd[1] s + Pd[2] s^2 + Re(amp_d e^(lam s))
+
+        with the exponential terms summed per mode.  Returns (lam, amp, amp_d, mode) (T,) (complex,
+        complex, complex, int: the mode of each term) and P (4, m), Pd (3, m).  The same functions
+        as __call__'s, not its arithmetic: its values agree with __call__'s to round-off."""
+        got = getattr(self, "_terms", False)
+        if got is not False:
+            return got
+        self._terms = None
+        if len(self.i_crit) or len(self.i_rd):
+            return None
+        P, Pd = np.zeros((4, self.m)), np.zeros((3, self.m))
+        lam, amp, amp_d, mode = [], [], [], []
+        i = self.i_und
+        if self.simple:
+            P[:] = self._poly
+            lam.append(self._lam[i])
+            amp.append(self._amp[0][i])
+            amp_d.append(self._amp[1][i])
+        else:
+            sig, wd, A, B = self.und
+            lam.append(-sig + 1j * wd)
+            amp.append(A - 1j * B)
+            amp_d.append((-sig * A + wd * B) - 1j * (-sig * B - wd * A))
+            p = self.i_pos
+            P[0, p], P[1, p] = self.a_[p], self.b[p]
+            q0, v0, f0, f1 = self.rf
+            P[:, self.i_rf] = q0, v0, f0 / 2, f1 / 6
+        mode.append(i)
+        Pd[0], Pd[1], Pd[2] = P[1], 2 * P[2], 3 * P[3]
+        if len(self.i_over):
+            r1, r2, A, B = self.over
+            for r, a in ((r1, A), (r2, B)):
+                lam.append(r + 0j)
+                amp.append(a + 0j)
+                amp_d.append(r * a + 0j)
+                mode.append(self.i_over)
+        self._terms = (*(np.concatenate(v) for v in (lam, amp, amp_d, mode)), P, Pd)
+        return self._terms
 
     def __call__(self, s, integral: bool = False):
         """q, q' (and the integral of q from 0 when ``integral``) at times ``s`` (k,) -> arrays (k, m)."""
@@ -266,6 +312,7 @@ class ExactModalSolver(ImpactSolver):
         self.f0, self.f1 = f0, f1
         self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag)
         self._window = None  # cached ((searched, w_end), hit) of the current search window
+        self._fast = {}  # id(event) -> the compiled window scan's (scanner, handle) in this segment, or None
 
     def _eval(self, s, integral=False):
         return self.sol(np.atleast_1d(s), integral)
@@ -362,33 +409,47 @@ class ExactModalSolver(ImpactSolver):
         g_start = float(g(0.0)[0])
         k0 = int(np.floor(s_lo / d))
         k1 = int(np.ceil(s_hi / d))
+        fast = self._compiled(ev)
         for ka in range(k0, k1, WINDOW_SAMPLES):
             kb = min(ka + WINDOW_SAMPLES, k1)
             s = np.arange(ka, kb + 1) * d
             s[0] = max(s[0], s_lo)
             if kb == k1:
                 s[-1] = min(s[-1], s_hi)
-            hit = self._scan(ev, g, s, g4, g_start, depth=0)
+            # the window's candidate intervals compiled (certified to be the reference's), else its own
+            found = None if fast is None else fast[0].scan(fast[1], s, d, g_start, g4)
+            if found is None:
+                hit = self._scan(ev, g, s, g4, g_start, depth=0)
+            else:
+                self.n_samples += len(s)
+                hit = self._follow(ev, g, s, g4, g_start, *found, depth=0)
             if hit is not None:
                 return hit
         return None
 
+    def _compiled(self, ev):
+        """(the compiled window scan, the event's handle) for ``ev`` in the current segment, or None
+        (no compiled kernel, an event inside the stop, or modes the compiled scan does not take)."""
+        if ev.falling and ev.inside:
+            return None
+        got = self._fast.get(id(ev), False)
+        if got is False:
+            got = None
+            scanner = exact_scan()
+            terms = None if scanner is None else self.sol.terms()
+            if terms is not None:
+                l0, l1 = self._event_load(ev)
+                got = (scanner, scanner.prepare(terms, ev.row, ev.off, l0, l1, ev.falling, self.sol.m))
+            self._fast[id(ev)] = got
+        return got
+
     def _scan(self, ev, g, s, g4, g_start, depth):
         """First crossing on the sample points ``s``; suspicious intervals are subdivided (8 levels)."""
         self.n_samples += len(s)
-        q, qd = self._eval(s)
-        gv = q @ ev.row + ev.off
-        dv = qd @ ev.row
-        l0, l1 = self._event_load(ev)
-        if l0 or l1:
-            gv = gv + (l0 + l1 * s)
-            dv = dv + l1
-        if s[0] == 0.0:
-            gv[0] = g_start
-        ga, gb = gv[:-1], gv[1:]
-        crossed = fired(ev.falling, ga, gb)
-        safe_side = ga > 0 if ev.falling else ga <= 0
+        gv, dv = self._samples(ev, s, g_start)
         if ev.falling and ev.inside:
+            ga, gb = gv[:-1], gv[1:]
+            crossed = fired(ev.falling, ga, gb)
             # inside the stop (after a truncated release projection): contact when the blade stops
             # moving out of it, i.e. the rate falls through zero with the gap still <= 0
             if s[0] == 0.0 and ga[0] <= 0 and dv[0] <= 0:
@@ -404,14 +465,51 @@ class ExactModalSolver(ImpactSolver):
 
                 # make sure the rate is not positive at the chosen time
                 return locate(rate, s[i], s[i + 1], lambda r: rate(r) <= 0, maxiter=100)
+        cand = self._candidates(ev, s, gv, dv, g4)
+        return self._follow(ev, g, s, g4, g_start, cand, gv[cand[-1] >> 1] if cand else None, depth)
+
+    def _samples(self, ev, s, g_start):
+        """The gap and its rate at the samples ``s`` (k,): arrays (k,) (g(0) is ``g_start``)."""
+        q, qd = self._eval(s)
+        gv = q @ ev.row + ev.off
+        dv = qd @ ev.row
+        l0, l1 = self._event_load(ev)
+        if l0 or l1:
+            gv = gv + (l0 + l1 * s)
+            dv = dv + l1
+        if s[0] == 0.0:
+            gv[0] = g_start
+        return gv, dv
+
+    @staticmethod
+    def _candidates(ev, s, gv, dv, g4) -> list:
+        """The intervals [s_i, s_(i+1)] the search looks into, in order: 2 i for one where the gap's
+        cubic Hermite interpolant comes within its error bound g4 h^4 / 384 of the event side
+        (suspicious), 2 i + 1 for the first crossing (the last of the list)."""
+        ga, gb = gv[:-1], gv[1:]
+        crossed = fired(ev.falling, ga, gb)
+        safe_side = ga > 0 if ev.falling else ga <= 0
         h = np.diff(s)
         err = g4 * h**4 / 384.0
         ext = hermite_extremum(ga, gb, dv[:-1], dv[1:], h, ev.falling)
         suspicious = ~crossed & safe_side & ((ext - err <= 0) if ev.falling else (ext + err > 0))
-        for i in np.flatnonzero(crossed | suspicious):
-            a, b = s[i], s[i + 1]
+        out = []
+        for i in np.flatnonzero(crossed | suspicious).tolist():
             if crossed[i]:
-                return self._refine(ev, g, a, b, ga[i])
+                out.append(2 * i + 1)
+                break
+            out.append(2 * i)
+        return out
+
+    def _follow(self, ev, g, s, g4, g_start, cand, ga, depth):
+        """The first event in the candidate intervals ``cand`` of the samples ``s`` (_candidates':
+        the crossing refined, ``ga`` the gap at its start; a suspicious interval scanned again on 9
+        samples), or None."""
+        for c in cand:
+            i = c >> 1
+            a, b = s[i], s[i + 1]
+            if c & 1:
+                return self._refine(ev, g, a, b, ga)
             if depth < 8 and b - a > 1e-13 * max(b, 1e-300):
                 hit = self._scan(ev, g, np.linspace(a, b, 9), g4, g_start, depth + 1)
                 if hit is not None:

@@ -1,0 +1,161 @@
+"""The exact method's event-search window compiled (droopstop.kernel.ExactScan, issue 15) against
+the numpy reference (tier 1): the closed form as exponentials and a polynomial, the window's
+decisions where the compiled scan certifies them, the windows it leaves to the reference, and
+whole drops bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import droopstop.kernel as K
+from droopstop.drop import simulate_drop
+from droopstop.events import GapEvent
+from droopstop.solvers.exact import WINDOW_SAMPLES, ExactModalSolver, ModalSolution
+from droopstop.units import DEG
+
+OMEGA = np.array([0.0, 59.0, 179.0, 399.0, 747.0, 1225.0, 2082.0, 17878.0])
+
+
+def _solution(rng, over: bool, rigid: bool = True):
+    """Eight modes like the model blade's hinged phase: a rigid one (or not), light damping, and
+    (``over``) an overdamped top mode."""
+    omega = OMEGA.copy() if rigid else OMEGA + 3.0
+    c = 2 * omega * rng.uniform(0.001, 0.2, omega.size)
+    if over:
+        c[-1] = 2 * omega[-1] * 1.25
+    if rigid:
+        c[0] = 0.0
+    q0, v0 = rng.normal(size=8) * 10.0 ** -np.arange(8), rng.normal(size=8) * 10.0 ** -np.arange(8) * omega
+    f0, f1 = rng.normal(size=8), rng.normal(size=8)
+    return ModalSolution(q0, v0, f0, f1 * omega**2 * 1e-3, omega, c)
+
+
+def _from_terms(sol, s):
+    lam, amp, amp_d, mode, P, Pd = sol.terms()
+    s = s.reshape(-1, 1)
+    z = np.exp(lam * s)
+    q = P[0] + s * (P[1] + s * (P[2] + s * P[3]))
+    qd = Pd[0] + s * (Pd[1] + s * Pd[2])
+    np.add.at(q.T, mode, (amp * z).real.T)
+    np.add.at(qd.T, mode, (amp_d * z).real.T)
+    return q, qd
+
+
+@pytest.mark.parametrize("over, rigid", [(False, True), (True, True), (True, False), (False, False)])
+def test_the_closed_forms_terms_are_its_values_to_round_off(over, rigid):
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        sol = _solution(rng, over, rigid)
+        assert sol.simple == (not over)
+        s = np.sort(rng.uniform(0, 0.5, 300))
+        q, qd = sol(s)
+        tq, tqd = _from_terms(sol, s)
+        assert np.abs(tq - q).max() <= 1e-12 * np.abs(q).max()
+        assert np.abs(tqd - qd).max() <= 1e-12 * np.abs(qd).max()
+
+
+def test_a_critically_damped_mode_has_no_terms_and_its_windows_are_the_references():
+    omega, c = np.array([10.0, 50.0]), np.array([0.2, 100.0])  # zeta = 1 for the second
+    sol = ModalSolution(np.ones(2), np.ones(2), np.zeros(2), np.zeros(2), omega, c)
+    assert len(sol.i_crit) == 1 and sol.terms() is None
+
+
+def _windows(rng, n_cases):
+    """(solution, event, samples, g_start, g4) of windows around crossings, grazings and phase starts."""
+    out = []
+    for k in range(n_cases):
+        sol = _solution(rng, over=k % 2 == 0)
+        row = rng.normal(size=8) * (rng.uniform(size=8) < 0.8)
+        row[1] += 0.1  # (an elastic mode in the gap: the spacing 1/(4 omega_max) of the reference)
+        d = 0.25 / OMEGA[np.abs(row) > 0].max()
+        ka = int(rng.integers(0, 30)) * WINDOW_SAMPLES // 4
+        s = np.arange(ka, ka + WINDOW_SAMPLES + 1) * d
+        if k % 5 == 0:
+            s = s[: int(rng.integers(2, 40))]
+        q, _ = sol(s)
+        base = q @ row
+        kind = k % 4
+        if kind == 0:  # a crossing at a random sample's neighbourhood
+            off = -base[int(rng.integers(1, len(s)))] + rng.normal() * 1e-9 * np.abs(base).max()
+        elif kind == 1:  # grazing: the gap's least sample just above (below) zero
+            j = int(np.argmin(base))
+            off = -base[j] + abs(rng.normal()) * 10.0 ** rng.uniform(-16, -6) * np.abs(base).max()
+        elif kind == 2:  # far from the stop
+            off = -base.min() + 0.5 * np.ptp(base) + 1e-3
+        else:  # the phase start: s[0] = 0 with g(0) given, near zero
+            s = s - s[0]
+            q, _ = sol(s)
+            base = q @ row
+            off = -base[0] + 1e-12
+        falling = bool(rng.uniform() < 0.6)
+        ev = GapEvent(row=row, off=float(off), falling=falling, target=1, kind="contact", stop="droop", inside=False)
+        g_start = float(base[0] + off)
+        out.append((sol, ev, s, d, g_start, float(np.abs(row) @ sol.m4)))
+    return out
+
+
+def test_the_compiled_window_decides_as_the_reference_wherever_it_is_sure(engine):
+    """Every window the compiled scan certifies has the reference's candidate intervals (the same
+    suspicious ones, the same first crossing, the sign of the gap at its start); the rest are few
+    and are the reference's."""
+    engine("compiled")
+    scanner = K.exact_scan()
+    assert scanner is not None
+    rng = np.random.default_rng(11)
+    sure = unsure = 0
+    for sol, ev, s, d, g_start, g4 in _windows(rng, 400):
+        q, qd = sol(s)
+        gv, dv = q @ ev.row + ev.off, qd @ ev.row
+        if s[0] == 0.0:
+            gv[0] = g_start
+        want = ExactModalSolver._candidates(ev, s, gv, dv, g4)
+        got = scanner.scan(scanner.prepare(sol.terms(), ev.row, ev.off, 0.0, 0.0, ev.falling, sol.m), s, d, g_start, g4)
+        if got is None:
+            unsure += 1
+            continue
+        sure += 1
+        assert got[0] == want
+        if want and want[-1] & 1:
+            i = want[-1] >> 1
+            assert (got[1] > 0) == (gv[i] > 0)
+    assert sure > 0.8 * (sure + unsure) and unsure > 0  # (the grazing windows leave some unsure)
+
+
+def test_a_window_with_a_sample_at_the_roundoff_of_zero_is_left_to_the_reference(engine):
+    engine("compiled")
+    scanner = K.exact_scan()
+    rng = np.random.default_rng(5)
+    sol = _solution(rng, over=True)
+    row = np.ones(8)
+    d = 0.25 / OMEGA.max()
+    s = np.arange(0, 200) * d + 3 * d
+    q, qd = sol(s)
+    base = q @ row
+    for falling in (True, False):
+        handle = scanner.prepare(sol.terms(), row, float(-base[57]), 0.0, 0.0, falling, 8)
+        assert scanner.scan(handle, s, d, 0.0, 1.0) is None
+        far = scanner.prepare(sol.terms(), row, float(-base.min() + 1.0), 0.0, 0.0, falling, 8)
+        assert scanner.scan(far, s, d, 0.0, 0.0) is not None
+
+
+@pytest.mark.cpu_sensitive
+def test_exact_drops_with_the_compiled_scan_are_the_references_to_the_bit(engine, model_blade_model):
+    """Drops of the exact method, with and without a load table, through both scans: every array,
+    event and counter the same; nearly every window the compiled scan's."""
+    from test_drop_numerics import _bits
+
+    m = model_blade_model
+    P = m.point_load(m.blade.length, -0.5)
+    table = (np.array([0.0, 0.0123, 0.1]), np.vstack([0 * P, 0.3 * P, P]))
+    cases = [(9.7, 4, dict(t_end=1.0, output_dt=1e-3)), (2.6, 6, dict(t_end=0.3, output_dt=7e-5, loads=table))]
+    for angle, n, kw in cases:
+        engine("compiled")
+        fast = simulate_drop(m.blade, angle * DEG, "exact", n, "modal", model=m, **kw)
+        scanner = K.exact_scan()
+        assert scanner.windows > 20 and scanner.uncertain <= 0.1 * scanner.windows
+        engine("reference")
+        ref = simulate_drop(m.blade, angle * DEG, "exact", n, "modal", model=m, **kw)
+        assert K.exact_scan() is None
+        assert fast.ok and len(fast.events) > 3
+        assert _bits(fast) == _bits(ref)
