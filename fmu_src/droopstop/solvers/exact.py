@@ -157,6 +157,62 @@ class ModalSolution:
         self._terms = (*(np.concatenate(v) for v in (lam, amp, amp_d, mode)), P, Pd)
         return self._terms
 
+    def q_point(self, s: float) -> np.ndarray:
+        """q at one time ``s`` [s]: (1, m), bit for bit ``self([s])[0]`` in a few numpy calls.
+
+        The event refinement evaluates the gap one point at a time, and one evaluation of the
+        array forms costs some thirty numpy calls on (1, m) arrays.  Here the functions with
+        platform-dependent rounding (exp, cos, sin, the complex products, power) are numpy's own
+        calls on the same operands (elementwise: an element's value does not depend on its
+        neighbours), and the rest, the same IEEE operations in the same order, in Python floats."""
+        pt = self.__dict__.get("_pt")
+        if pt is None:
+            pt = self._point_plan()
+        if pt[0] is None:
+            return self(np.array([s]))[0]
+        if pt[0]:  # the one form: q = p0 + s (p1 + s (p2 + s p3)) + Re(amp e^(lam s)) (see _simple)
+            _, lam, amp, p0, p1, p2, p3, cubic = pt
+            u = (amp * np.exp(lam * s)).real
+            if cubic:
+                return (p0 + s * (p1 + s * (p2 + s * p3)) + u).reshape(1, -1)
+            return (p0 + s * p1 + u).reshape(1, -1)
+        _, rates, wd, und, over, rf, m = pt
+        e = np.exp(rates * s).tolist()  # e^(-sig s) of the underdamped modes, then e^(r1 s), e^(r2 s)
+        w = wd * s
+        cs, sn = np.cos(w).tolist(), np.sin(w).tolist()
+        q = [0.0] * m
+        for j, (i, a_, b, A, B) in enumerate(und):
+            q[i] = a_ + b * s + e[j] * (A * cs[j] + B * sn[j])
+        k, n_over = len(und), len(over)
+        for j, (i, a_, b, A, B) in enumerate(over):
+            q[i] = a_ + b * s + (A * e[k + j] + B * e[k + n_over + j])
+        if rf:
+            S = np.array([[s]])
+            s2, s3 = s * s, float((S**3)[0, 0])  # (numpy's s**2 is s * s; its s**3 is its power)
+            for i, q0, v0, f0, f1 in rf:
+                q[i] = q0 + v0 * s + f0 * s2 / 2 + f1 * s3 / 6
+        return np.array([q])
+
+    def _point_plan(self):
+        """q_point's operands, once per solution."""
+        if self.simple:
+            P = self._poly
+            pt = (True, self._lam, self._amp[0], P[0], P[1], P[2], P[3], self._cubic)
+        else:
+            sig, wd, A, B = self.und
+            r1, r2, Ao, Bo = self.over
+            a_, b = self.a_, self.b
+            und = [(int(i), float(a_[i]), float(b[i]), float(A[j]), float(B[j])) for j, i in enumerate(self.i_und)]
+            over = [(int(i), float(a_[i]), float(b[i]), float(Ao[j]), float(Bo[j])) for j, i in enumerate(self.i_over)]
+            rf = [(int(i), *(float(v[j]) for v in self.rf)) for j, i in enumerate(self.i_rf)]
+            # the modes without a point form (critically damped, damped rigid) take the array form
+            if len(self.i_crit) or len(self.i_rd):
+                pt = (None,)
+            else:
+                pt = (False, np.concatenate([-sig, r1, r2]), wd, und, over, rf, self.m)
+        self._pt = pt
+        return pt
+
     def __call__(self, s, integral: bool = False):
         """q, q' (and the integral of q from 0 when ``integral``) at times ``s`` (k,) -> arrays (k, m)."""
         s = np.asarray(s, float).reshape(-1, 1)
@@ -313,6 +369,7 @@ class ExactModalSolver(ImpactSolver):
         self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag)
         self._window = None  # cached ((searched, w_end), hit) of the current search window
         self._fast = {}  # id(event) -> the compiled window scan's (scanner, handle) in this segment, or None
+        self._constants = {}  # id(event) -> its (g4, g(0)) in this segment (_event_constants)
 
     def _eval(self, s, integral=False):
         return self.sol(np.atleast_1d(s), integral)
@@ -355,10 +412,9 @@ class ExactModalSolver(ImpactSolver):
         l0, l1 = self._event_load(ev)
 
         def g(s):
-            s = np.atleast_1d(s)
-            q, _ = self._eval(s)
+            q = self.sol.q_point(float(s))  # (= self._eval([s])[0], bit for bit)
             if l0 or l1:
-                return q @ ev.row + ev.off + (l0 + l1 * s)
+                return q @ ev.row + ev.off + (l0 + l1 * np.atleast_1d(s))
             return q @ ev.row + ev.off
 
         return g
@@ -405,27 +461,27 @@ class ExactModalSolver(ImpactSolver):
         """First time s in (s_lo, s_hi] where ``ev`` fires, or None (grid anchored at s = 0)."""
         g = self._gap_fn(ev)
         d = self._spacing(ev)
-        g4 = float(np.abs(ev.row) @ self.sol.m4)
-        g_start = float(g(0.0)[0])
+        g4, g_start = self._event_constants(ev, g)
         k0 = int(np.floor(s_lo / d))
         k1 = int(np.ceil(s_hi / d))
-        fast = self._compiled(ev)
         for ka in range(k0, k1, WINDOW_SAMPLES):
             kb = min(ka + WINDOW_SAMPLES, k1)
             s = np.arange(ka, kb + 1) * d
             s[0] = max(s[0], s_lo)
             if kb == k1:
                 s[-1] = min(s[-1], s_hi)
-            # the window's candidate intervals compiled (certified to be the reference's), else its own
-            found = None if fast is None else fast[0].scan(fast[1], s, d, g_start, g4)
-            if found is None:
-                hit = self._scan(ev, g, s, g4, g_start, depth=0)
-            else:
-                self.n_samples += len(s)
-                hit = self._follow(ev, g, s, g4, g_start, *found, depth=0)
+            hit = self._scan(ev, g, s, g4, g_start, 0, d)
             if hit is not None:
                 return hit
         return None
+
+    def _event_constants(self, ev, g) -> tuple[float, float]:
+        """(g4, g(0)) of ``ev`` in the current segment: the bound of the gap's fourth derivative and
+        the gap at the phase start, computed once per segment (the same numbers at every search)."""
+        got = self._constants.get(id(ev))
+        if got is None:
+            got = self._constants[id(ev)] = (float(np.abs(ev.row) @ self.sol.m4), float(g(0.0)[0]))
+        return got
 
     def _compiled(self, ev):
         """(the compiled window scan, the event's handle) for ``ev`` in the current segment, or None
@@ -443,9 +499,16 @@ class ExactModalSolver(ImpactSolver):
             self._fast[id(ev)] = got
         return got
 
-    def _scan(self, ev, g, s, g4, g_start, depth):
-        """First crossing on the sample points ``s``; suspicious intervals are subdivided (8 levels)."""
+    def _scan(self, ev, g, s, g4, g_start, depth, d):
+        """First crossing on the sample points ``s`` (equally spaced by ``d`` [s] but the first and
+        the last); suspicious intervals are subdivided (8 levels)."""
         self.n_samples += len(s)
+        fast = self._compiled(ev)
+        if fast is not None:
+            # the candidate intervals compiled (certified to be the reference's), else its own
+            found = fast[0].scan(fast[1], s, d, g_start, g4)
+            if found is not None:
+                return self._follow(ev, g, s, g4, g_start, *found, depth)
         gv, dv = self._samples(ev, s, g_start)
         if ev.falling and ev.inside:
             ga, gb = gv[:-1], gv[1:]
@@ -511,7 +574,7 @@ class ExactModalSolver(ImpactSolver):
             if c & 1:
                 return self._refine(ev, g, a, b, ga)
             if depth < 8 and b - a > 1e-13 * max(b, 1e-300):
-                hit = self._scan(ev, g, np.linspace(a, b, 9), g4, g_start, depth + 1)
+                hit = self._scan(ev, g, np.linspace(a, b, 9), g4, g_start, depth + 1, (b - a) / 8)
                 if hit is not None:
                     return hit
         return None
@@ -578,14 +641,21 @@ class ExactModalSolver(ImpactSolver):
             self.t = t_target
         return self.status_flag == RUNNING, self.message
 
-    def _do_event(self, ev, s):
-        d, wk = self._segment_energy(s)
+    def _close(self, s):
+        """Book the segment's dissipation and external work up to ``s`` [s] after tau; the state
+        there (x, v) (m,) (_segment_energy's evaluation: its rows are independent, so these are
+        _eval([s])'s, copied to numpy's own alignment as that row is)."""
+        evaluated = self._eval([0.0, s], integral=True)
+        d, wk = self._segment_energy(s, evaluated)
         self.dissipated += d
         self.external_work += wk
+        return evaluated[0][1].copy(), evaluated[1][1].copy()
+
+    def _do_event(self, ev, s):
         status = self.contact
+        x, v = self._close(s)
         self.t = self.tau + s
-        q, qd = self._eval([s])
-        x2, v2, rate, e_before, e_after = self.system.switch(status, ev.target, q[0], qd[0])
+        x2, v2, rate, e_before, e_after = self.system.switch(status, ev.target, x, v)
         self._start_phase(ev.target, self.t, x2, v2)
         self._record_event(ev.kind, ev.stop, rate, e_before, e_after)
 
@@ -594,13 +664,9 @@ class ExactModalSolver(ImpactSolver):
 
     def _end_segment(self):
         """Close the load segment at seg_end and restart the phase there (same status)."""
-        s = self.seg_end - self.tau
-        d, wk = self._segment_energy(s)
-        self.dissipated += d
-        self.external_work += wk
-        q, qd = self._eval([s])
+        x, v = self._close(self.seg_end - self.tau)
         self.t = self.seg_end
-        self._start_phase(self.contact, self.seg_end, q[0], qd[0])
+        self._start_phase(self.contact, self.seg_end, x, v)
 
     def _books(self):
         # dissipation and external work of the current phase up to the current time
@@ -686,11 +752,13 @@ class ExactModalSolver(ImpactSolver):
         q, qd, iq = self._eval(s, integral=True)
         diss, work = self._energy_terms(s[1:, None], q, qd, iq)  # (_segment_energy's, row by row)
         Q, V = q[1:], qd[1:]
+        # each row's sum is np.sum of the row's m terms (numpy sums a row of a C-ordered array as
+        # that row alone: test_drop_numerics compares them with the point-by-point books)
+        D, W = diss.sum(axis=1).tolist(), work.sum(axis=1).tolist()
         out = []
         for k, tk in enumerate(times):
             self.t = tk
-            d, wk = float(np.sum(diss[k])), float(np.sum(work[k]))
-            books = (self.dissipated + d, self.impact_loss, self.external_work + wk)
+            books = (self.dissipated + D[k], self.impact_loss, self.external_work + W[k])
             out.append(self._snap(Q[k].copy(), V[k].copy(), *books))
         return out
 
