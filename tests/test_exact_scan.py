@@ -159,3 +159,19 @@ def test_exact_drops_with_the_compiled_scan_are_the_references_to_the_bit(engine
         assert K.exact_scan() is None
         assert fast.ok and len(fast.events) > 3
         assert _bits(fast) == _bits(ref)
+
+
+@pytest.mark.cpu_sensitive
+@pytest.mark.parametrize("over, rigid", [(False, True), (True, True), (True, False), (False, False)])
+def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid):
+    """ModalSolution.q_point (the event refinement's evaluation) against __call__ of one point."""
+    rng = np.random.default_rng(17)
+    for _ in range(40):
+        sol = _solution(rng, over, rigid)
+        for s in np.concatenate([[0.0, 5e-324, 1e-300], rng.uniform(0, 0.6, 60), rng.uniform(0, 1e-4, 20)]).tolist():
+            got, want = sol.q_point(s), sol(np.atleast_1d(s))[0]
+            assert got.shape == want.shape == (1, 8) and got.dtype == want.dtype
+            assert got.tobytes() == want.tobytes(), s
+    omega, c = np.array([10.0, 50.0]), np.array([0.2, 100.0])  # critically damped: the array form
+    crit = ModalSolution(np.ones(2), np.ones(2), np.zeros(2), np.zeros(2), omega, c)
+    assert crit.q_point(0.3).tobytes() == crit(np.array([0.3]))[0].tobytes()
