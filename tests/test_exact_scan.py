@@ -28,7 +28,7 @@ def _solution(rng, over: bool, rigid: bool = True):
         c[0] = 0.0
     q0, v0 = rng.normal(size=8) * 10.0 ** -np.arange(8), rng.normal(size=8) * 10.0 ** -np.arange(8) * omega
     f0, f1 = rng.normal(size=8), rng.normal(size=8)
-    return ModalSolution(q0, v0, f0, f1 * omega**2 * 1e-3, omega, c)
+    return ModalSolution(q0, v0, f0, f1 * (omega**2 * 1e-3 + 1.0), omega, c)  # (a load slope on every mode)
 
 
 def _from_terms(sol, s):
