@@ -164,7 +164,8 @@ def test_exact_drops_with_the_compiled_scan_are_the_references_to_the_bit(engine
 @pytest.mark.cpu_sensitive
 @pytest.mark.parametrize("over, rigid", [(False, True), (True, True), (True, False), (False, False)])
 def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid):
-    """ModalSolution.q_point (the event refinement's evaluation) against __call__ of one point."""
+    """ModalSolution.q_point (the event refinement's evaluation) and rows (the books' and the
+    switches') against __call__, bit for bit."""
     rng = np.random.default_rng(17)
     for _ in range(40):
         sol = _solution(rng, over, rigid)
@@ -172,6 +173,11 @@ def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid)
             got, want = sol.q_point(s), sol(np.atleast_1d(s))[0]
             assert got.shape == want.shape == (1, 8) and got.dtype == want.dtype
             assert got.tobytes() == want.tobytes(), s
+            # and the rows of the books (values, rates, integrals) against the segment's evaluation
+            full = sol(np.array([0.0, s]), True)
+            for got, want in zip(sol.rows(s), full):
+                assert got.shape == (8,) and got.tobytes() == want[1].tobytes(), s
     omega, c = np.array([10.0, 50.0]), np.array([0.2, 100.0])  # critically damped: the array form
     crit = ModalSolution(np.ones(2), np.ones(2), np.zeros(2), np.zeros(2), omega, c)
     assert crit.q_point(0.3).tobytes() == crit(np.array([0.3]))[0].tobytes()
+    assert all(a.tobytes() == b[0].tobytes() for a, b in zip(crit.rows(0.3), crit(np.array([0.3]), True)))

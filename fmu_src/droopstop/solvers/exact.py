@@ -164,52 +164,109 @@ class ModalSolution:
         array forms costs some thirty numpy calls on (1, m) arrays.  Here the functions with
         platform-dependent rounding (exp, cos, sin, the complex products, power) are numpy's own
         calls on the same operands (elementwise: an element's value does not depend on its
-        neighbours), and the rest, the same IEEE operations in the same order, in Python floats."""
+        neighbours), and the rest, the same IEEE operations in the same order, in Python floats
+        (or numpy's on (m,) arrays, the one form's)."""
         pt = self.__dict__.get("_pt")
         if pt is None:
             pt = self._point_plan()
         if pt[0] is None:
             return self(np.array([s]))[0]
         if pt[0]:  # the one form: q = p0 + s (p1 + s (p2 + s p3)) + Re(amp e^(lam s)) (see _simple)
-            _, lam, amp, p0, p1, p2, p3, cubic = pt
+            _, lam, amp, p0, p1, p2, p3, cubic = pt[:8]
             u = (amp * np.exp(lam * s)).real
             if cubic:
                 return (p0 + s * (p1 + s * (p2 + s * p3)) + u).reshape(1, -1)
             return (p0 + s * p1 + u).reshape(1, -1)
+        return np.array([self._general_point(pt, s, False)[0]])
+
+    def rows(self, s: float) -> tuple:
+        """(q, q', the integral of q) at one time ``s`` [s]: three (m,) arrays, bit for bit the row of
+        ``s`` in ``self([..., s, ...], integral=True)`` (see :meth:`q_point`)."""
+        pt = self.__dict__.get("_pt")
+        if pt is None:
+            pt = self._point_plan()
+        if pt[0] is None:
+            return tuple(a[0] for a in self(np.array([s]), True))
+        if pt[0]:  # _simple's arithmetic on (m,) arrays
+            _, lam, amp, p0, p1, p2, p3, cubic, amp_d, p2x2, p3x3, c, k0, inv_w2, p1h, p2t, p3q = pt
+            z = np.exp(lam * s)
+            u, ud = (amp * z).real, (amp_d * z).real
+            if cubic:
+                q = p0 + s * (p1 + s * (p2 + s * p3)) + u
+                qd = p1 + s * (p2x2 + s * p3x3) + ud
+            else:
+                q = p0 + s * p1 + u
+                qd = p1 + ud
+            iu = -((ud + c * u) - k0) * inv_w2
+            if cubic:
+                return q, qd, s * (p0 + s * (p1h + s * (p2t + s * p3q))) + iu
+            return q, qd, s * (p0 + s * p1h) + iu
+        return tuple(np.array(r) for r in self._general_point(pt, s, True))
+
+    @staticmethod
+    def _general_point(pt, s: float, full: bool) -> tuple:
+        """_general's rows at one time ``s`` in Python floats: [q] or [q, q', the integral of q]."""
         _, rates, wd, und, over, rf, m = pt
         e = np.exp(rates * s).tolist()  # e^(-sig s) of the underdamped modes, then e^(r1 s), e^(r2 s)
         w = wd * s
         cs, sn = np.cos(w).tolist(), np.sin(w).tolist()
         q = [0.0] * m
-        for j, (i, a_, b, A, B) in enumerate(und):
-            q[i] = a_ + b * s + e[j] * (A * cs[j] + B * sn[j])
+        if not full:
+            for j, (i, a_, b, A, B, *_) in enumerate(und):
+                q[i] = a_ + b * s + e[j] * (A * cs[j] + B * sn[j])
+            k, n_over = len(und), len(over)
+            for j, (i, a_, b, A, B, *_) in enumerate(over):
+                q[i] = a_ + b * s + (A * e[k + j] + B * e[k + n_over + j])
+            if rf:
+                s3 = float((np.array([[s]]) ** 3)[0, 0])  # (numpy's s**2 is s * s; its s**3 is its power)
+                s2 = s * s
+                for i, q0, v0, f0, f1 in rf:
+                    q[i] = q0 + v0 * s + f0 * s2 / 2 + f1 * s3 / 6
+            return (q,)
+        qd, iq = [0.0] * m, [0.0] * m
+        for j, (i, a_, b, A, B, CA, CB, c, k0, w2) in enumerate(und):
+            ej, cj, sj = e[j], cs[j], sn[j]
+            u, ud = ej * (A * cj + B * sj), ej * (CA * cj + CB * sj)
+            iq[i] = a_ * s + 0.5 * b * s * s + -((ud + c * u) - k0) / w2
+            q[i], qd[i] = a_ + b * s + u, b + ud
         k, n_over = len(und), len(over)
-        for j, (i, a_, b, A, B) in enumerate(over):
-            q[i] = a_ + b * s + (A * e[k + j] + B * e[k + n_over + j])
+        for j, (i, a_, b, A, B, Ar1, Br2, c, k0, w2) in enumerate(over):
+            e1, e2 = e[k + j], e[k + n_over + j]
+            u, ud = A * e1 + B * e2, Ar1 * e1 + Br2 * e2
+            iq[i] = a_ * s + 0.5 * b * s * s + -((ud + c * u) - k0) / w2
+            q[i], qd[i] = a_ + b * s + u, b + ud
         if rf:
             S = np.array([[s]])
-            s2, s3 = s * s, float((S**3)[0, 0])  # (numpy's s**2 is s * s; its s**3 is its power)
+            s2, s3, s4 = s * s, float((S**3)[0, 0]), float((S**4)[0, 0])
             for i, q0, v0, f0, f1 in rf:
                 q[i] = q0 + v0 * s + f0 * s2 / 2 + f1 * s3 / 6
-        return np.array([q])
+                qd[i] = v0 + f0 * s + f1 * s2 / 2
+                iq[i] = q0 * s + v0 * s2 / 2 + f0 * s3 / 6 + f1 * s4 / 24
+        return q, qd, iq
 
     def _point_plan(self):
-        """q_point's operands, once per solution."""
+        """The operands of q_point and rows, once per solution (each the reference's own value of
+        its s-independent part)."""
         if self.simple:
             P = self._poly
-            pt = (True, self._lam, self._amp[0], P[0], P[1], P[2], P[3], self._cubic)
+            u0, ud0 = self._u0
+            pt = (True, self._lam, self._amp[0], P[0], P[1], P[2], P[3], self._cubic, self._amp[1], 2 * P[2],
+                  3 * P[3], self.c, ud0 + self.c * u0, self._inv_w2, P[1] / 2, P[2] / 3, P[3] / 4)  # fmt: skip
+        elif len(self.i_crit) or len(self.i_rd):
+            pt = (None,)  # the modes without a point form (critically damped, damped rigid): the array form
         else:
             sig, wd, A, B = self.und
             r1, r2, Ao, Bo = self.over
-            a_, b = self.a_, self.b
-            und = [(int(i), float(a_[i]), float(b[i]), float(A[j]), float(B[j])) for j, i in enumerate(self.i_und)]
-            over = [(int(i), float(a_[i]), float(b[i]), float(Ao[j]), float(Bo[j])) for j, i in enumerate(self.i_over)]
+            a_, b, c = self.a_, self.b, self.c
+            k0 = self.ud0 + c * self.u0  # (_general's, of the modes with omega > 0)
+            ca, cb = -sig * A + wd * B, -sig * B - wd * A
+            und = [(int(i), float(a_[i]), float(b[i]), float(A[j]), float(B[j]), float(ca[j]), float(cb[j]),
+                    float(c[i]), float(k0[i]), float(self.w2[i])) for j, i in enumerate(self.i_und)]  # fmt: skip
+            ar, br = Ao * r1, Bo * r2
+            over = [(int(i), float(a_[i]), float(b[i]), float(Ao[j]), float(Bo[j]), float(ar[j]), float(br[j]),
+                     float(c[i]), float(k0[i]), float(self.w2[i])) for j, i in enumerate(self.i_over)]  # fmt: skip
             rf = [(int(i), *(float(v[j]) for v in self.rf)) for j, i in enumerate(self.i_rf)]
-            # the modes without a point form (critically damped, damped rigid) take the array form
-            if len(self.i_crit) or len(self.i_rd):
-                pt = (None,)
-            else:
-                pt = (False, np.concatenate([-sig, r1, r2]), wd, und, over, rf, self.m)
+            pt = (False, np.concatenate([-sig, r1, r2]), wd, und, over, rf, self.m)
         self._pt = pt
         return pt
 
@@ -378,10 +435,19 @@ class ExactModalSolver(ImpactSolver):
         q, qd = self._eval([self.t - self.tau])
         return q[0], qd[0]
 
+    def _ends(self, s: float) -> tuple:
+        """``self._eval([0, s], integral=True)``, bit for bit: the segment start's rows (once per
+        segment) and the rows of ``s`` (ModalSolution.rows), as (2, m) arrays."""
+        sol = self.sol
+        start = sol.__dict__.get("_start_rows")
+        if start is None:
+            start = sol._start_rows = sol.rows(0.0)
+        return tuple(np.array([a, b]) for a, b in zip(start, sol.rows(s)))
+
     def _segment_energy(self, s_end, evaluated=None):
         """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity;
         ``evaluated`` is ``self._eval([0, s_end], integral=True)`` if the caller has it already."""
-        q, qd, iq = self._eval([0.0, s_end], integral=True) if evaluated is None else evaluated
+        q, qd, iq = self._ends(s_end) if evaluated is None else evaluated
         diss, work = self._energy_terms(np.array([[s_end]]), q, qd, iq)
         return float(np.sum(diss[0])), float(np.sum(work[0]))
 
@@ -645,7 +711,7 @@ class ExactModalSolver(ImpactSolver):
         """Book the segment's dissipation and external work up to ``s`` [s] after tau; the state
         there (x, v) (m,) (_segment_energy's evaluation: its rows are independent, so these are
         _eval([s])'s, copied to numpy's own alignment as that row is)."""
-        evaluated = self._eval([0.0, s], integral=True)
+        evaluated = self._ends(s)
         d, wk = self._segment_energy(s, evaluated)
         self.dissipated += d
         self.external_work += wk
@@ -677,7 +743,7 @@ class ExactModalSolver(ImpactSolver):
         # one evaluation of the closed form for the state and the books (the rows of a closed-form
         # evaluation are independent, so this is bit-identical to _state_xv and _books)
         s = self.t - self.tau
-        evaluated = self._eval([0.0, s], integral=True)
+        evaluated = self._ends(s)
         d, wk = self._segment_energy(s, evaluated)
         return evaluated[0][1], evaluated[1][1], (self.dissipated + d, self.impact_loss, self.external_work + wk)
 
