@@ -14,7 +14,9 @@ Measured side by side, alternating within each repeat (best and median reported)
 * FMU: ``fmpy.simulate_fmu`` with the inputs as an FMPy input table, warm (extracted once, model
   description read once, validate=False), 3000 steps; compiled and reference;
 * floor: the same FMPy run of the no-physics twin (``benchmarks/floor_fmi2_slave.py``, same
-  variables and packaging): what FMPy and pythonfmu cost by themselves.
+  variables and packaging): what FMPy and pythonfmu cost by themselves;
+* floor + library step: that twin taking the library's step in ``do_step`` (the library run's work,
+  without the FMU's adapter): (that - floor) / library bounds (FMU - floor) / library from below.
 
 The kernel is switched per run with ``DROOPSTOP_KERNEL`` (``droopstop.kernel.reset``): the FMU
 runs in this process, so its core is this process's ``droopstop``.  The process's compiled library
@@ -191,6 +193,14 @@ def main(argv=None) -> int:
             assert run.ok, run.message
             return run
 
+        def floor_physics(method):
+            # the floor twin taking the library's step in do_step (floor_fmi2_slave.py's docstring)
+            os.environ["DROOPSTOP_FLOOR_PHYSICS"] = method
+            try:
+                return fmpy_run("floor", method)
+            finally:
+                del os.environ["DROOPSTOP_FLOOR_PHYSICS"]
+
         rows = []
         for method in methods:
             runs = {
@@ -201,6 +211,7 @@ def main(argv=None) -> int:
                 "fmu": lambda m=method: fmpy_run("fmu", m),
                 "fmu_ref": lambda m=method: fmpy_run("fmu", m),
                 "floor": lambda m=method: fmpy_run("floor", m),
+                "floor_physics": lambda m=method: floor_physics(m),
             }
             times = {k: [] for k in runs}
             for _ in range(args.repeats):
@@ -228,11 +239,14 @@ def main(argv=None) -> int:
         "compiled: droopstop.kernel; reference: DROOPSTOP_KERNEL=reference.  Targets: library >= 300x, FMU >= 60x, "
         "(FMU - floor) / library <= 1.3.  Every run starts cold (droopstop.shared cleared: its operators are built "
         "in the run) but 'core, warm', which finds the operators of an identical earlier unit, as the blades of a "
-        "rotor and the cases of a sweep on one worker do.",
+        "rotor and the cases of a sweep on one worker do.  'floor + library step': the floor FMU whose do_step "
+        "takes the library's step (RotorRun.advance and the history row, benchmarks/floor_fmi2_slave.py): its "
+        "(that - floor) / library is the least (FMU - floor) / library any adapter of this physics can reach here.",
         "",
         "| method | library compiled | x RT | library reference | core compiled | core, warm | FMU compiled | x RT "
-        "| FMU reference | floor FMU | (FMU - floor) / library | contacts | min tip [m] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| FMU reference | floor FMU | (FMU - floor) / library | floor + library step | (that - floor) / library "
+        "| contacts | min tip [m] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
 
     def ms(key, med, best):
@@ -244,7 +258,8 @@ def main(argv=None) -> int:
             f"| {ms('core', med, best)} | {ms('core_warm', med, best)} | {ms('fmu', med, best)} | "
             f"{T_END / med['fmu']:.0f} | "
             f"{ms('fmu_ref', med, best)} | {ms('floor', med, best)} | "
-            f"{(med['fmu'] - med['floor']) / med['library']:.2f} | {contacts} | {tip:.3f} |"
+            f"{(med['fmu'] - med['floor']) / med['library']:.2f} | {ms('floor_physics', med, best)} | "
+            f"{(med['floor_physics'] - med['floor']) / med['library']:.2f} | {contacts} | {tip:.3f} |"
         )
     comp = components()
     lines += [

@@ -5,9 +5,18 @@ the same packaging (built by ``build_fmu.build`` with the physics package bundle
 table-driven getters, but initialisation builds nothing and ``do_step`` only advances the clock.
 Run through FMPy exactly like the real FMU, it measures what FMPy and pythonfmu cost for this
 interface: no implementation of the physics behind it can be faster than this plus the physics.
+
+With ``DROOPSTOP_FLOOR_PHYSICS=<method>`` in the environment at fmi2ExitInitializationMode (an FMU
+run in the benchmark's own process), ``do_step`` also takes bench_engage's library step: the
+engagement's unit (built from the preset, as bench_engage.library builds it), one
+RotorRun.advance with the inputs held and its history row, the library's work of one step and
+nothing else.  (That run - the floor) / the library run is then the least (FMU - floor) / library
+that any adapter of this physics can reach in this process.
 """
 
 from __future__ import annotations
+
+import os
 
 from pythonfmu import Boolean, Fmi2Slave, Integer, Real, String
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Variability
@@ -87,6 +96,35 @@ class DroopStopFloor(Fmi2Slave):
         g = self._getters[Boolean]
         return [bool(g[vr]()) for vr in vrs]
 
+    def exit_initialization_mode(self):
+        method = os.environ.get("DROOPSTOP_FLOOR_PHYSICS")
+        self._physics = None if not method else _library_step(method, self._inputs)
+
     def do_step(self, current_time, step_size):
         self._t = current_time + step_size
+        if getattr(self, "_physics", None) is not None:
+            return self._physics(self._t)
         return True
+
+
+def _library_step(method: str, inputs: dict):
+    """bench_engage.library's unit and one of its history's steps to t, with ``inputs`` (FMI names)
+    held: a function of t -> bool."""
+    from droopstop.build import build_unit
+    from droopstop.presets import get_preset, rotor_defaults
+    from droopstop.rotor import RotorInputs, RotorRun
+    from droopstop.units import DEG
+
+    defaults = rotor_defaults("h46_blade")
+    blade = get_preset("h46_blade", droop_stop_angle=-1.25 * DEG, flap_stop_angle=1.5 * DEG)
+    unit = build_unit(blade, method=method, initial="rest", flap_stop=True, aero=dict(chord=defaults["chord"]))
+    run = RotorRun(unit, defaults["nominal_speed"])
+    rows = [run._row()]
+
+    def step(t: float) -> bool:
+        inp = RotorInputs(inputs["rotor.speed"], (inputs["blade.pitch"], 0.0, 0.0), (inputs["wind.u"], 0.0))
+        ok, _ = run.advance(t, inp)
+        rows.append(run._row())
+        return ok
+
+    return step
