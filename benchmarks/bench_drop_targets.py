@@ -67,16 +67,17 @@ def event_time(model, method, modes) -> float:
 def compiled_floor(model, method, modes) -> tuple:
     """Seconds inside the compiled block arithmetic alone (ds_blocks: the reference's event-free
     blocks, its stacked operators' products, which drops keep to stay within round-off of the
-    reference) and inside the compiled single steps with their event location (ds_single, and
-    ds_first_event where it is called alone), in one drop: a floor under
-    the wall time that no Python around them can lower.  (0, 0) where the kernel is not loaded."""
+    reference), inside the compiled single steps with their event location (ds_single, and
+    ds_first_event where it is called alone) and inside the exact method's compiled window scans
+    (ds_exact_scan), in one drop: a floor under the wall time that no Python around them can
+    lower.  (0, 0, 0) where the kernel is not loaded."""
     import droopstop.kernel as K
 
-    loc = K.locator()
-    if loc is None:
-        return 0.0, 0.0
-    spent = [0.0, 0.0]
-    blocks, first, single = loc._blocks, loc._call, loc._single
+    loc, scan = K.locator(), K.exact_scan()
+    if loc is None or scan is None:
+        return 0.0, 0.0, 0.0
+    spent = [0.0, 0.0, 0.0]
+    blocks, first, single, scans = loc._blocks, loc._call, loc._single, scan._call
 
     def timed(fn, i):
         def call(*args):
@@ -89,11 +90,12 @@ def compiled_floor(model, method, modes) -> tuple:
         return call
 
     loc._blocks, loc._call, loc._single = timed(blocks, 0), timed(first, 1), timed(single, 1)
+    scan._call = timed(scans, 2)
     try:
         drop(model, method, modes)
     finally:
-        loc._blocks, loc._call, loc._single = blocks, first, single
-    return spent[0], spent[1]
+        loc._blocks, loc._call, loc._single, scan._call = blocks, first, single, scans
+    return tuple(spent)
 
 
 def main(argv=None) -> int:
@@ -123,11 +125,12 @@ def main(argv=None) -> int:
         "blocks, its stacked operators' products, in C) and inside ds_single (the single steps near events "
         "with their location) alone, in another run "
         "(best of 3): the arithmetic a drop cannot do without while it stays the reference's to round-off "
-        "(constraint 1), a floor under its wall time.",
+        "(constraint 1), a floor under its wall time.  'compiled window scans': the exact method's event-search "
+        "windows inside ds_exact_scan alone (its decisions certified to be the reference's).",
         "",
         "| method | modes | wall [ms] | target [ms] | internal steps | events | single steps [ms] | per event [ms] "
-        "| compiled blocks [ms] | compiled single steps [ms] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| compiled blocks [ms] | compiled single steps [ms] | compiled window scans [ms] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for method, modes, target in CASES:
         w = walls[(method, modes)]
@@ -135,11 +138,11 @@ def main(argv=None) -> int:
         ev = len(r.events)
         single = event_time(model, method, modes)
         floors = [compiled_floor(model, method, modes) for _ in range(3)]
-        fb, fl = min(f[0] for f in floors), min(f[1] for f in floors)
+        fb, fl, fs = (min(f[i] for f in floors) for i in range(3))
         lines.append(
             f"| {method} | {modes} | {statistics.median(w) * 1e3:.1f} ({min(w) * 1e3:.1f}) | "
             f"{target if target else ''} | {r.meta['counters']['steps']} | {ev} | {single * 1e3:.1f} | "
-            f"{single / max(ev, 1) * 1e3:.2f} | {fb * 1e3:.2f} | {fl * 1e3:.2f} |"
+            f"{single / max(ev, 1) * 1e3:.2f} | {fb * 1e3:.2f} | {fl * 1e3:.2f} | {fs * 1e3:.2f} |"
         )
     return report(lines, args.write)
 
