@@ -181,3 +181,23 @@ def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid)
     crit = ModalSolution(np.ones(2), np.ones(2), np.zeros(2), np.zeros(2), omega, c)
     assert crit.q_point(0.3).tobytes() == crit(np.array([0.3]))[0].tobytes()
     assert all(a.tobytes() == b[0].tobytes() for a, b in zip(crit.rows(0.3), crit(np.array([0.3]), True)))
+
+
+def test_exact_drops_in_two_threads_are_each_as_alone(engine, model_blade_model):
+    """The compiled window scan is one per process and ctypes releases the GIL during a scan: drops
+    in two threads each give the result of a drop alone."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from test_drop_numerics import _bits
+
+    engine("compiled")
+    m = model_blade_model
+
+    def run(angle):
+        return _bits(simulate_drop(m.blade, angle * DEG, "exact", 4, "modal", t_end=0.4, output_dt=1e-3, model=m))
+
+    angles = [9.7, 5.2, 9.7, 2.6, 5.2, 9.7]
+    alone = {a: run(a) for a in set(angles)}
+    with ThreadPoolExecutor(2) as pool:
+        together = list(pool.map(run, angles))
+    assert all(got == alone[a] for got, a in zip(together, angles))

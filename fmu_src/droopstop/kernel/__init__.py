@@ -1376,13 +1376,11 @@ class ExactScan:
     for a window of samples (ExactModalSolver._scan at depth 0: the crossed and the suspicious
     intervals, in order), each certified against the reference's last bits, or None where one is
     not (step.c's comment: the solver then scans that window with the reference).  Stateless
-    apart from its counters; one per process."""
+    apart from its counters and the last terms' packing: one per process, used by every thread."""
 
     def __init__(self, lib):
         self._call = lib.ds_exact_scan
-        self._cand = np.empty(1025, dtype=np.intc)
-        self._ga = ctypes.c_double()
-        self._ga_addr = ctypes.addressof(self._ga)
+        self._last_terms = None  # (terms, what _packed made of them)
         self.windows = 0  #: windows scanned here
         self.uncertain = 0  #: of them, windows left to the reference (a decision not certain)
 
@@ -1390,38 +1388,58 @@ class ExactScan:
         """The event's gap in the form step.c reads, from ModalSolution.terms ``terms``, the event's
         row (m,) and offset, and the load's part of the gap l0 + l1 s: an opaque handle."""
         lam, amp, amp_d, mode, P, Pd = terms
+        packed = self._packed(terms)
+        nt = len(lam)
         r = row[mode]
-        ra = np.abs(r)
-        a, b = r * amp, r * amp_d
-        size = lambda z: np.abs(z.real) + np.abs(z.imag)  # noqa: E731
-        arrays = [_c(v) for v in (lam.real, lam.imag, a.real, a.imag, b.real, b.imag)]
-        arrays += [ra * size(amp), ra * (size(amp_d) + np.abs(lam) * size(amp))]
-        x = _XScan(len(lam), m, int(bool(falling)), *(_addr(v) if len(v) else None for v in arrays))
-        pg, pd = row @ P.T, row @ Pd.T
-        ar = np.abs(row)
-        ag, ad = ar @ np.abs(P).T, ar @ np.abs(Pd).T
+        buf = np.empty((8, nt))  # lambda (re, im), a and b (re, im), the bounds of |a| and |b|
+        buf[:2] = packed[0]
+        np.multiply(packed[1], r, out=buf[2:6])
+        np.multiply(packed[2], np.abs(r), out=buf[6:])
+        at, step = _addr(buf), 8 * nt
+        x = _XScan(nt, m, int(bool(falling)), *((at + k * step) if nt else None for k in range(8)))
+        pg, ag = (packed[3] @ row).tolist(), (packed[4] @ np.abs(row)).tolist()
         pg[0] += off + l0
         pg[1] += l1
-        pd[0] += l1
+        pg[4] += l1
         ag[0] += abs(off) + abs(l0)
         ag[1] += abs(l1)
-        ad[0] += abs(l1)
-        x.pg[:], x.pd[:], x.ag[:], x.ad[:] = pg.tolist(), pd.tolist(), ag.tolist(), ad.tolist()
-        return x, arrays
+        ag[4] += abs(l1)
+        x.pg[:], x.pd[:], x.ag[:], x.ad[:] = pg[:4], pg[4:], ag[:4], ag[4:]
+        return x, buf
+
+    def _packed(self, terms):
+        """The event-independent part of :meth:`prepare` for ``terms``: lambda (2, nt), the
+        amplitudes (4, nt), their bounds' factors (2, nt), the polynomials (7, m) and their
+        absolute values (the last solution's, kept: its events ask in turn)."""
+        got = self._last_terms
+        if got is not None and got[0] is terms:
+            return got[1]
+        lam, amp, amp_d, mode, P, Pd = terms
+        size = np.abs(amp.real) + np.abs(amp.imag)
+        packed = (
+            np.array([lam.real, lam.imag]),
+            np.array([amp.real, amp.imag, amp_d.real, amp_d.imag]),
+            np.array([size, np.abs(amp_d.real) + np.abs(amp_d.imag) + np.abs(lam) * size]),
+            np.vstack([P, Pd]),
+            np.abs(np.vstack([P, Pd])),
+        )
+        self._last_terms = (terms, packed)
+        return packed
 
     def scan(self, handle, s, d: float, g_start: float, g4: float):
         """(candidates, ga) for the window's samples ``s`` (the reference's array) with spacing ``d``
         [s]: the candidate intervals as 2 i + 1 (crossed, the last) or 2 i (suspicious), and the gap
         at the crossed interval's start; or None (not certain: the reference's window)."""
         ns = len(s)
-        if ns > len(self._cand):
-            self._cand = np.empty(ns, dtype=np.intc)
+        # (the candidates and ga in buffers of this call: ctypes releases the GIL, and solvers in
+        # other threads scan at the same time)
+        cand, ga = np.empty(ns, dtype=np.intc), ctypes.c_double()
         self.windows += 1
-        n = self._call(ctypes.addressof(handle[0]), _addr(s), ns, d, g_start, g4, _addr(self._cand), self._ga_addr)
+        n = self._call(ctypes.addressof(handle[0]), _addr(s), ns, d, g_start, g4, _addr(cand), ctypes.addressof(ga))
         if n < 0:
             self.uncertain += 1
             return None
-        return self._cand[:n].tolist(), self._ga.value
+        return cand[:n].tolist(), ga.value
 
 
 def exact_scan():
