@@ -220,7 +220,9 @@ class RotorRun:
         with single():
             for k in range(n):
                 t = t0 + k * dt
-                t_next = min(t0 + (k + 1) * dt, t_end)
+                t_next = t0 + (k + 1) * dt
+                if t_next > t_end:  # (min(t_next, t_end) without a builtin call, 0.2 us a step)
+                    t_next = t_end
                 inp = inputs(t)
                 if step is not None and step(t_next, inp):  # (advance's compiled step, without its call)
                     append(self._row())

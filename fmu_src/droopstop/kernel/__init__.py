@@ -553,13 +553,13 @@ class KernelStep:
         if not t_end > t0:
             return False
         # the step plan of NewmarkSolver._plan and _advance_impl, without changing the solver
-        n0 = max(1, math.ceil((t_end - t0) / solver.dt * (1.0 - 1e-12)))
+        n0 = math.ceil((t_end - t0) / solver.dt * (1.0 - 1e-12))
+        if n0 <= 1 or (solver.work_limit is not None and n0 > solver.work_limit):
+            return False  # (a one-step interval, or none: the reference's max(1, n0) steps)
         h = (t_end - t0) / n0
         prev = solver._h_last
         if abs(h - prev) <= 1e-9 * h:
             h = prev
-        if n0 <= 1 or (solver.work_limit is not None and n0 > solver.work_limit):
-            return False
         same = omega_q == old.omega
         if h != prev and (
             not same or n0 > self._fast_steps or (self.system.phases[solver.contact].key, h, n0) not in solver._fast
