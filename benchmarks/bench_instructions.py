@@ -1,7 +1,7 @@
 """Benchmark: instruction counts (valgrind's callgrind) of the measured runs, for changes of a few per
 cent that this VM's wall times cannot resolve (its speed swings 1.5x within minutes).
 
-    python benchmarks/bench_instructions.py [--cases library,core,fmu,floor,drop] [--cold]
+    python benchmarks/bench_instructions.py [--cases library,core,fmu,floor,drop,exact] [--cold]
 
 Each case runs once to warm up (imports, the model, the FMU extracted), then once more with
 callgrind counting only inside that run (its client requests around the call: a 3-line C helper
@@ -12,7 +12,7 @@ deterministic to about 0.1 %.  ``--cold`` clears droopstop.shared before the cou
 * core: the same through BladeCoSim (bench_engage.core);
 * fmu: the same through FMPy (bench_engage's FMU run);
 * floor: the no-physics floor twin through FMPy;
-* drop: the library's 1 s 9.7 deg drop of the model blade, swap_on/4.
+* drop: the library's 1 s 9.7 deg drop of the model blade, swap_on/4; exact: the same drop, exact/4.
 
 Needs valgrind (and its headers, valgrind/callgrind.h); a machine without them says so and exits 2.
 A run takes about 20-40 s per case (callgrind is 50x slower than the run).
@@ -33,7 +33,7 @@ HELPER = """#include <valgrind/callgrind.h>
 void cg_start(void) { CALLGRIND_ZERO_STATS; CALLGRIND_START_INSTRUMENTATION; }
 void cg_stop(void) { CALLGRIND_STOP_INSTRUMENTATION; CALLGRIND_DUMP_STATS; }
 """
-CASES = ("library", "core", "fmu", "floor", "drop")
+CASES = ("library", "core", "fmu", "floor", "drop", "exact")
 
 
 def _child(case: str, cold: bool, helper: str) -> None:
@@ -46,16 +46,17 @@ def _child(case: str, cold: bool, helper: str) -> None:
     import droopstop.shared as shared
 
     cg = ctypes.CDLL(helper)
-    if case == "drop":
+    if case in ("drop", "exact"):
         from droopstop import BladeModel
         from droopstop.drop import simulate_drop
         from droopstop.presets import model_blade
         from droopstop.units import DEG
 
         model = BladeModel(model_blade(), 24)
+        method = "swap_on" if case == "drop" else "exact"
 
         def run():
-            return simulate_drop(model.blade, 9.7 * DEG, "swap_on", 4, "modal", t_end=1.0, output_dt=1e-3, model=model)
+            return simulate_drop(model.blade, 9.7 * DEG, method, 4, "modal", t_end=1.0, output_dt=1e-3, model=model)
 
     elif case in ("library", "core"):
         import bench_engage as B
