@@ -201,3 +201,19 @@ def test_exact_drops_in_two_threads_are_each_as_alone(engine, model_blade_model)
     with ThreadPoolExecutor(2) as pool:
         together = list(pool.map(run, angles))
     assert all(got == alone[a] for got, a in zip(together, angles))
+
+
+def test_the_books_sums_are_numpys_to_the_bit():
+    """The one-point books (ExactModalSolver._at) sum their modes' terms in numpy's order: here the
+    replica itself (the check made once per process passed), on draws of 1 to 128 terms, signed
+    zeros, and the model blade's own terms through the drops above."""
+    from droopstop.solvers.exact import _numpy_sum_fn, _pairwise_sum
+
+    assert _numpy_sum_fn() is _pairwise_sum
+    rng = np.random.default_rng(23)
+    for n in range(1, 129):
+        for _ in range(20):
+            a = rng.standard_normal(n) * 10.0 ** rng.uniform(-12, 12, n)
+            assert np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes(), n
+    for a in (np.full(8, -0.0), np.full(3, -0.0), np.array([-0.0, 1e-300, -1e-300] * 4)):
+        assert np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes()

@@ -959,9 +959,9 @@ class Locator:
         pairwise summation; the reference's books of a block).  When not, the runs of blocks take
         the reference path (blocks one by one)."""
         rng = np.random.default_rng(15)
-        for k in range(1, 129):
-            a = rng.standard_normal(k) * 10.0 ** rng.uniform(-3, 3, k)
-            if lib.ds_numpy_sum(_addr(a), k) != float(a.sum()):
+        draws = [rng.standard_normal(k) * 10.0 ** rng.uniform(-3, 3, k) for k in range(1, 129)]
+        for a in draws + [np.full(k, -0.0) for k in (1, 7, 8, 9)]:  # (and the sign of a zero sum)
+            if np.float64(lib.ds_numpy_sum(_addr(a), len(a))).tobytes() != a.sum().tobytes():
                 LOG.info("numpy sums in another order here: runs of blocks take the reference path")
                 return False
         return True

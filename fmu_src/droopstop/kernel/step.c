@@ -834,7 +834,8 @@ int ds_block(const ds_phase *ph, double h, int m, const double *P, const double 
 }
 
 /* numpy's sum of n <= 128 doubles (its pairwise summation's base case: eight accumulators over
- * blocks of eight, then the rest in order; ndarray.sum of a contiguous array) */
+ * blocks of eight, then the rest in order, after its identity 0.0, which makes a sum of negative
+ * zeros +0; ndarray.sum of a contiguous array) */
 static double numpy_sum(const double *a, int n)
 {
     if (n < 8) {
@@ -849,7 +850,7 @@ static double numpy_sum(const double *a, int n)
         for (int q = 0; q < 8; q++) r[q] += a[i + q];
     double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
     for (; i < n; i++) res += a[i];
-    return res;
+    return 0.0 + res;
 }
 
 double ds_numpy_sum(const double *a, int n) { return n <= 128 ? numpy_sum(a, n) : NAN; }

@@ -40,6 +40,44 @@ __all__ = ["ExactModalSolver", "ModalSolution"]
 WINDOW_SAMPLES = 1024
 
 
+def _pairwise_sum(a: list) -> float:
+    """The sum of ``a`` (at most 128 floats) in the order ndarray.sum adds a contiguous array (its
+    pairwise summation's base case: in order below 8 terms, else eight accumulators over blocks of
+    eight, then the rest, after numpy's identity 0.0)."""
+    n = len(a)
+    if n < 8:
+        res = 0.0
+        for x in a:
+            res += x
+        return res
+    r0, r1, r2, r3, r4, r5, r6, r7 = a[:8]
+    i = 8
+    while i < n - n % 8:
+        r0, r1, r2, r3 = r0 + a[i], r1 + a[i + 1], r2 + a[i + 2], r3 + a[i + 3]
+        r4, r5, r6, r7 = r4 + a[i + 4], r5 + a[i + 5], r6 + a[i + 6], r7 + a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    for x in a[i:]:
+        res += x
+    return 0.0 + res
+
+
+def _numpy_sum_fn():
+    """_pairwise_sum where it is float(np.sum) here, bit for bit (fixed draws of 1 to 128 terms and
+    signed zeros), else np.sum itself: checked once per process."""
+    global _SUM
+    if _SUM is None:
+        rng = np.random.default_rng(15)
+        draws = [rng.standard_normal(n) * 10.0 ** rng.uniform(-9, 9, n) for n in range(1, 129) for _ in range(3)]
+        draws += [np.full(n, -0.0) for n in (1, 7, 8, 9, 17)] + [np.array([0.0, -0.0] * 5)]
+        same = all(np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes() for a in draws)
+        _SUM = _pairwise_sum if same else (lambda a: float(np.sum(np.array(a))))
+    return _SUM
+
+
+_SUM = None
+
+
 class ModalSolution:
     """Closed-form response of uncoupled modes from s = 0, coefficients precomputed once.
 
@@ -178,6 +216,15 @@ class ModalSolution:
                 return (p0 + s * (p1 + s * (p2 + s * p3)) + u).reshape(1, -1)
             return (p0 + s * p1 + u).reshape(1, -1)
         return np.array([self._general_point(pt, s, False)[0]])
+
+    def row_lists(self, s: float) -> tuple:
+        """:meth:`rows` as three lists of floats."""
+        pt = self.__dict__.get("_pt")
+        if pt is None:
+            pt = self._point_plan()
+        if pt[0] is False:
+            return self._general_point(pt, s, True)
+        return tuple(a.tolist() for a in self.rows(s))
 
     def rows(self, s: float) -> tuple:
         """(q, q', the integral of q) at one time ``s`` [s]: three (m,) arrays, bit for bit the row of
@@ -427,6 +474,7 @@ class ExactModalSolver(ImpactSolver):
         self._window = None  # cached ((searched, w_end), hit) of the current search window
         self._fast = {}  # id(event) -> the compiled window scan's (scanner, handle) in this segment, or None
         self._constants = {}  # id(event) -> its (g4, g(0)) in this segment (_event_constants)
+        self._point_consts = None  # the segment's constants of _at
 
     def _eval(self, s, integral=False):
         return self.sol(np.atleast_1d(s), integral)
@@ -435,21 +483,33 @@ class ExactModalSolver(ImpactSolver):
         q, qd = self._eval([self.t - self.tau])
         return q[0], qd[0]
 
-    def _ends(self, s: float) -> tuple:
-        """``self._eval([0, s], integral=True)``, bit for bit: the segment start's rows (once per
-        segment) and the rows of ``s`` (ModalSolution.rows), as (2, m) arrays."""
-        sol = self.sol
-        start = sol.__dict__.get("_start_rows")
-        if start is None:
-            start = sol._start_rows = sol.rows(0.0)
-        return tuple(np.array([a, b]) for a, b in zip(start, sol.rows(s)))
+    def _at(self, s: float) -> tuple:
+        """(x, v, dissipation, external work) at ``s`` [s] after tau: the state (m,) as lists and the
+        books over [tau, tau + s] [J], bit for bit the rows of ``_eval([0, s], integral=True)`` and
+        np.sum of the rows _energy_terms makes of them: their IEEE operations in the same order, in
+        Python floats (ModalSolution.row_lists; the sums in numpy's order, _numpy_sum_fn).  The
+        batched outputs (_snapshots) take the array forms: test_drop_numerics compares the two."""
+        k = self._point_consts
+        if k is None:
+            ph = self.system.phases[self.contact]
+            q0, v0, _ = self.sol.row_lists(0.0)
+            fe0, w2 = (self.f0 - ph.f).tolist(), (ph.omega**2).tolist()
+            k = self._point_consts = (q0, v0, self.f0.tolist(), self.f1.tolist(), fe0, w2, _numpy_sum_fn())
+        q0, v0, f0, f1, fe0, w2, total = k
+        Q, V, IQ = self.sol.row_lists(s)
+        diss, work = [], []
+        for i in range(len(Q)):
+            q, v, iq, a, b, f0i, f1i = Q[i], V[i], IQ[i], q0[i], v0[i], f0[i], f1[i]
+            # (_energy_terms' expressions; numpy's x**2 is x * x)
+            stored = 0.5 * (v * v - b * b) + 0.5 * w2[i] * (q * q - a * a)
+            diss.append(-stored + ((f0i + f1i * s) * q - f0i * a) - f1i * iq)
+            work.append(((fe0[i] + f1i * s) * q - fe0[i] * a) - f1i * iq)
+        return Q, V, total(diss), total(work)
 
-    def _segment_energy(self, s_end, evaluated=None):
-        """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity;
-        ``evaluated`` is ``self._eval([0, s_end], integral=True)`` if the caller has it already."""
-        q, qd, iq = self._ends(s_end) if evaluated is None else evaluated
-        diss, work = self._energy_terms(np.array([[s_end]]), q, qd, iq)
-        return float(np.sum(diss[0])), float(np.sum(work[0]))
+    def _segment_energy(self, s_end):
+        """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity
+        (module docstring; :meth:`_at`)."""
+        return self._at(s_end)[2:]
 
     def _energy_terms(self, ends, q, qd, iq):
         """Per mode, the dissipation and the external work over [tau, tau + s] for the segment ends
@@ -709,13 +769,11 @@ class ExactModalSolver(ImpactSolver):
 
     def _close(self, s):
         """Book the segment's dissipation and external work up to ``s`` [s] after tau; the state
-        there (x, v) (m,) (_segment_energy's evaluation: its rows are independent, so these are
-        _eval([s])'s, copied to numpy's own alignment as that row is)."""
-        evaluated = self._ends(s)
-        d, wk = self._segment_energy(s, evaluated)
+        there (x, v) (m,) (:meth:`_at`'s: _eval([s])'s row, in arrays of their own as that row is)."""
+        x, v, d, wk = self._at(s)
         self.dissipated += d
         self.external_work += wk
-        return evaluated[0][1].copy(), evaluated[1][1].copy()
+        return np.array(x), np.array(v)
 
     def _do_event(self, ev, s):
         status = self.contact
@@ -742,10 +800,8 @@ class ExactModalSolver(ImpactSolver):
     def point(self):
         # one evaluation of the closed form for the state and the books (the rows of a closed-form
         # evaluation are independent, so this is bit-identical to _state_xv and _books)
-        s = self.t - self.tau
-        evaluated = self._ends(s)
-        d, wk = self._segment_energy(s, evaluated)
-        return evaluated[0][1], evaluated[1][1], (self.dissipated + d, self.impact_loss, self.external_work + wk)
+        x, v, d, wk = self._at(self.t - self.tau)
+        return np.array(x), np.array(v), (self.dissipated + d, self.impact_loss, self.external_work + wk)
 
     # ------------------------------------------------------------------ batched outputs
     def advance_through(self, times) -> tuple[list, bool, str]:
