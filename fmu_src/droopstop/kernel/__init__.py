@@ -27,6 +27,11 @@ where scipy's BLAS reproduces numpy's (checked at load).  So is the one-step ope
 phase (:meth:`Locator.operator`, which ``NewmarkSolver._build_operator`` asks first: a run-up builds
 one at every rotor-speed level).
 
+The exact method's event-search windows are compiled too (:class:`ExactScan`, ds_exact_scan): the
+gap's samples as sums of exponentials advanced by one complex product per sample, each decision
+of the reference's scan taken only where a bound of the samples' difference from the reference's
+cannot change it, the window the reference's otherwise.
+
 The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects it, and it is
 what runs wherever the kernel cannot be loaded (no compiler, another platform), after one logged
 warning.
