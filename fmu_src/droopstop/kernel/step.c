@@ -1228,43 +1228,24 @@ int ds_exact_scan(const ds_xscan *x, const double *s, int ns, double d, double g
                 zr[t] = r;
             }
         x_value(x, s[j], zr, zi, &gb, &db);
-        int i = j - 1, sa = x_sign(ga, dela), sb;
-        if (x->falling) {  /* crossed: ga > 0 >= gb; the safe side: ga > 0 */
-            if (sa == 0)
+        /* the safe side: ga > 0 (falling) or ga <= 0 (rising); crossed: gb on the other side */
+        int i = j - 1, sa = x_sign(ga, dela), safe = x->falling ? 1 : -1;
+        if (sa == 0)
+            return -1;
+        if (sa == safe) {
+            int sb = x_sign(gb, dg);
+            if (sb == 0)
                 return -1;
-            if (sa > 0) {
-                sb = x_sign(gb, dg);
-                if (sb == 0)
-                    return -1;
-                if (sb < 0) {
-                    cand[n++] = 2 * i + 1;
-                    *ga_out = ga;
-                    return n;
-                }
-                int k = x_suspicious(1, ga, gb, da, db, s[j] - s[i], dela, dg, dg, dd, g4);
-                if (k < 0)
-                    return -1;
-                if (k)
-                    cand[n++] = 2 * i;
+            if (sb == -safe) {
+                cand[n++] = 2 * i + 1;
+                *ga_out = ga;
+                return n;
             }
-        } else {  /* crossed: ga <= 0 < gb; the safe side: ga <= 0 */
-            if (sa == 0)
+            int k = x_suspicious(x->falling, ga, gb, da, db, s[j] - s[i], dela, dg, dg, dd, g4);
+            if (k < 0)
                 return -1;
-            if (sa < 0) {
-                sb = x_sign(gb, dg);
-                if (sb == 0)
-                    return -1;
-                if (sb > 0) {
-                    cand[n++] = 2 * i + 1;
-                    *ga_out = ga;
-                    return n;
-                }
-                int k = x_suspicious(0, ga, gb, da, db, s[j] - s[i], dela, dg, dg, dd, g4);
-                if (k < 0)
-                    return -1;
-                if (k)
-                    cand[n++] = 2 * i;
-            }
+            if (k)
+                cand[n++] = 2 * i;
         }
         ga = gb;
         da = db;
