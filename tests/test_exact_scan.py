@@ -217,3 +217,22 @@ def test_the_books_sums_are_numpys_to_the_bit():
             assert np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes(), n
     for a in (np.full(8, -0.0), np.full(3, -0.0), np.array([-0.0, 1e-300, -1e-300] * 4)):
         assert np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes()
+
+
+@pytest.mark.parametrize("over", [False, True])
+def test_a_shared_modal_structure_changes_no_bit(over):
+    """ModalSolution built on a phase's ModalStructure (the solver keeps one per phase) against one
+    built alone: the same values, rates, integrals and fourth-derivative bounds, bit for bit."""
+    from droopstop.solvers.exact import ModalStructure
+
+    rng = np.random.default_rng(29)
+    ref = _solution(rng, over)
+    st = ModalStructure(OMEGA, ref.c)
+    s = np.concatenate([[0.0], rng.uniform(0, 0.6, 50)])
+    for _ in range(10):
+        q0, v0, f0, f1 = (rng.normal(size=8) for _ in range(4))
+        alone = ModalSolution(q0, v0, f0, f1, OMEGA, ref.c)
+        shared = ModalSolution(q0, v0, f0, f1, OMEGA, ref.c, st)
+        assert alone.m4.tobytes() == shared.m4.tobytes() and alone.simple == shared.simple == (not over)
+        for a, b in zip(alone(s, True), shared(s, True)):
+            assert a.tobytes() == b.tobytes()

@@ -44,7 +44,7 @@ from .base import RUNNING, ImpactSolver
 if TYPE_CHECKING:
     from ..dynamics import ImpactSystem
 
-__all__ = ["ExactModalSolver", "ModalSolution"]
+__all__ = ["ExactModalSolver", "ModalSolution", "ModalStructure"]
 
 WINDOW_SAMPLES = 1024
 
@@ -87,6 +87,47 @@ def _numpy_sum_fn():
 _SUM = None
 
 
+class ModalStructure:
+    """What :class:`ModalSolution` takes from the modes' frequencies and damping alone (the kinds of
+    the modes, their decay rates and damped frequencies, the fourth-derivative bounds' factors),
+    once per phase: the solutions of its segments differ only in their states and loads."""
+
+    def __init__(self, omega, c):
+        w, c = np.asarray(omega, float), np.asarray(c, float)
+        self.omega, self.m, self.c = w, len(w), c
+        self.pos = pos = w > 0
+        wp = np.where(pos, w, 1.0)
+        self.wp2 = wp**2
+        zeta = np.where(pos, c / (2.0 * wp), 0.0)
+        self.i_und = np.flatnonzero(pos & (zeta < 1.0))
+        self.i_crit = np.flatnonzero(pos & (zeta == 1.0))
+        self.i_over = np.flatnonzero(pos & (zeta > 1.0))
+        self.i_pos = np.flatnonzero(pos)
+        self.i_rf = np.flatnonzero(~pos & (c == 0.0))
+        self.i_rd = np.flatnonzero(~pos & (c != 0.0))
+        self.w2 = w * w
+        self.sig = sig = 0.5 * c
+        i = self.i_und
+        self.wd = w[i] * np.sqrt(1.0 - zeta[i] ** 2)
+        self.w4_und = w[i] ** 4
+        i = self.i_crit
+        self.r_crit = r = -sig[i]
+        self.r4_crit, self.r3_crit = r**4, np.abs(r) ** 3
+        i = self.i_over
+        sq = np.sqrt(zeta[i] ** 2 - 1.0)
+        self.r1, self.r2 = -w[i] * (zeta[i] - sq), -w[i] * (zeta[i] + sq)
+        self.r21 = self.r2 - self.r1
+        self.r14, self.r24 = self.r1**4, self.r2**4
+        self.k3_rd = np.abs(c[self.i_rd]) ** 3
+        self.simple = len(self.i_crit) == len(self.i_over) == len(self.i_rd) == 0
+        if self.simple:
+            S, W = np.zeros(self.m), np.zeros(self.m)
+            S[self.i_und], W[self.i_und] = sig[self.i_und], self.wd
+            self.S, self.W = S, W
+            self.lam = -S + 1j * W
+            self.inv_w2 = np.where(pos, 1.0 / self.wp2, 0.0)
+
+
 class ModalSolution:
     """Closed-form response of uncoupled modes from s = 0, coefficients precomputed once.
 
@@ -96,68 +137,63 @@ class ModalSolution:
     omega : natural frequencies [rad/s];  c : damping coefficients 2 zeta omega [1/s]
 
     Attribute ``m4`` (m,) bounds |q''''(s)| for all s >= 0 (used by the event search).
+    ``structure``: the :class:`ModalStructure` of (omega, c), when the caller keeps one per phase.
     """
 
-    def __init__(self, q0, v0, f0, f1, omega, c):
-        q0, v0, f0, f1, w, c = (np.asarray(a, float) for a in (q0, v0, f0, f1, omega, c))
-        self.m = len(w)
-        pos = w > 0
-        wp = np.where(pos, w, 1.0)
-        zeta = np.where(pos, c / (2.0 * wp), 0.0)
-        self.i_und = np.flatnonzero(pos & (zeta < 1.0))
-        self.i_crit = np.flatnonzero(pos & (zeta == 1.0))
-        self.i_over = np.flatnonzero(pos & (zeta > 1.0))
-        self.i_pos = np.flatnonzero(pos)
-        self.i_rf = np.flatnonzero(~pos & (c == 0.0))
-        self.i_rd = np.flatnonzero(~pos & (c != 0.0))
+    def __init__(self, q0, v0, f0, f1, omega, c, structure=None):
+        q0, v0, f0, f1 = (np.asarray(a, float) for a in (q0, v0, f0, f1))
+        st = structure if structure is not None else ModalStructure(omega, c)
+        self.m, c, pos, wp2 = st.m, st.c, st.pos, st.wp2
+        self.i_und, self.i_crit, self.i_over = st.i_und, st.i_crit, st.i_over
+        self.i_pos, self.i_rf, self.i_rd = st.i_pos, st.i_rf, st.i_rd
         self.c = c
         m4 = np.zeros(self.m)
-        b = np.where(pos, f1 / wp**2, 0.0)
-        a_ = np.where(pos, (f0 - c * b) / wp**2, 0.0)
+        b = np.where(pos, f1 / wp2, 0.0)
+        a_ = np.where(pos, (f0 - c * b) / wp2, 0.0)
         u0, ud0 = q0 - a_, v0 - b
-        self.a_, self.b, self.u0, self.ud0, self.w2 = a_, b, u0, ud0, w * w
-        sig = 0.5 * c
+        self.a_, self.b, self.u0, self.ud0, self.w2 = a_, b, u0, ud0, st.w2
+        sig = st.sig
         i = self.i_und
-        wd = w[i] * np.sqrt(1.0 - zeta[i] ** 2)
+        wd = st.wd
         self.und = (sig[i], wd, u0[i], (ud0[i] + sig[i] * u0[i]) / wd)
-        m4[i] = w[i] ** 4 * np.hypot(self.und[2], self.und[3])
+        m4[i] = st.w4_und * np.hypot(self.und[2], self.und[3])
         i = self.i_crit
-        r = -sig[i]
+        r = st.r_crit
         self.crit = (r, u0[i], ud0[i] - r * u0[i])
-        m4[i] = r**4 * np.abs(self.crit[1]) + np.abs(r) ** 3 * np.abs(self.crit[2]) * (1.0 / np.e + 4.0)
+        m4[i] = st.r4_crit * np.abs(self.crit[1]) + st.r3_crit * np.abs(self.crit[2]) * (1.0 / np.e + 4.0)
         i = self.i_over
-        sq = np.sqrt(zeta[i] ** 2 - 1.0)
-        r1, r2 = -w[i] * (zeta[i] - sq), -w[i] * (zeta[i] + sq)
-        B = (ud0[i] - r1 * u0[i]) / (r2 - r1)
+        r1, r2 = st.r1, st.r2
+        B = (ud0[i] - r1 * u0[i]) / st.r21
         self.over = (r1, r2, u0[i] - B, B)
-        m4[i] = r1**4 * np.abs(u0[i] - B) + r2**4 * np.abs(B)
+        m4[i] = st.r14 * np.abs(u0[i] - B) + st.r24 * np.abs(B)
         i = self.i_rf
         self.rf = (q0[i], v0[i], f0[i], f1[i])  # a cubic at most: its fourth derivative vanishes
         i = self.i_rd
         k = c[i]
         p0 = (f0[i] - f1[i] / k) / k if len(i) else k
         self.rd = (k, q0[i], v0[i], p0, f1[i])
-        m4[i] = np.abs(k) ** 3 * np.abs(v0[i] - p0)
+        m4[i] = st.k3_rd * np.abs(v0[i] - p0)
         self.m4 = m4
         # the usual set (every mode underdamped, or rigid and undamped, as with the measured modal
         # damping) in one form per mode, evaluated with a third of the array operations:
         #   q = p0 + p1 s + p2 s^2 + p3 s^3 + e^(-sig s) (A cos(wd s) + B sin(wd s))
-        self.simple = len(self.i_crit) == len(self.i_over) == len(self.i_rd) == 0
+        self.simple = st.simple
         if self.simple:
             P = np.zeros((4, self.m))
-            S, W, A, B = (np.zeros(self.m) for _ in range(4))
+            A, B = np.zeros(self.m), np.zeros(self.m)
+            S, W = st.S, st.W
             i = self.i_und
             P[0, i], P[1, i] = a_[i], b[i]
-            S[i], W[i], A[i], B[i] = self.und
+            A[i], B[i] = self.und[2:]
             i = self.i_rf
             P[:, i] = q0[i], v0[i], f0[i] / 2, f1[i] / 6
             self._poly = P
             self._cubic = bool(np.any(P[2:] != 0))  # rigid modes present
             # e^(-sig s) (A cos + B sin) = Re((A - iB) e^(lam s)), lam = -sig + i wd; its rate likewise
-            self._lam = -S + 1j * W
+            self._lam = st.lam
             self._amp = (A - 1j * B, (-S * A + W * B) - 1j * (-S * B - W * A))
             self._u0 = (A, -S * A + W * B)  # u(0), u'(0)
-            self._inv_w2 = np.where(pos, 1.0 / wp**2, 0.0)
+            self._inv_w2 = st.inv_w2
 
     def terms(self):
         """The closed form as exponentials and a polynomial, for the compiled event search
@@ -441,6 +477,7 @@ class ExactModalSolver(ImpactSolver):
                 f"callable"
             )
         self._spacings = {}  # (status, id(event)) -> search spacing [s]
+        self._structures = {}  # (id(omega), id(c)) of a phase -> its ModalStructure
         self.n_samples = 0  # samples of the event search evaluated so far (the work counter)
         x, v = self.system.project_physical(status0, w0, v0)
         self._start_phase(status0, self.t, x, v)
@@ -479,7 +516,11 @@ class ExactModalSolver(ImpactSolver):
             f0 += Tt @ F0
             self._load_seg = (F0, F1)
         self.f0, self.f1 = f0, f1
-        self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag)
+        key = (id(ph.omega), id(ph.c_diag))
+        st = self._structures.get(key)
+        if st is None or st.omega is not ph.omega or st.c is not ph.c_diag:
+            st = self._structures[key] = ModalStructure(ph.omega, ph.c_diag)
+        self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag, st)
         self._window = None  # cached ((searched, w_end), hit) of the current search window
         self._fast = {}  # id(event) -> the compiled window scan's (scanner, handle) in this segment, or None
         self._constants = {}  # id(event) -> its (g4, g(0)) in this segment (_event_constants)
