@@ -236,3 +236,28 @@ def test_a_shared_modal_structure_changes_no_bit(over):
         assert alone.m4.tobytes() == shared.m4.tobytes() and alone.simple == shared.simple == (not over)
         for a, b in zip(alone(s, True), shared(s, True)):
             assert a.tobytes() == b.tobytes()
+
+
+@pytest.mark.cpu_sensitive
+@pytest.mark.parametrize("over, rigid", [(False, True), (True, True), (True, False), (False, False)])
+def test_the_compiled_batch_of_rows_is_the_references_to_the_bit(engine, over, rigid):
+    """ExactScan.rows (the batched outputs' rows and books) against _snapshots' array forms:
+    ModalSolution.__call__ on [0, s...], _energy_terms, numpy's row sums."""
+    from types import SimpleNamespace
+
+    engine("compiled")
+    scanner = K.exact_scan()
+    assert scanner.numpy_sums
+    rng = np.random.default_rng(31)
+    for _ in range(20):
+        sol = _solution(rng, over, rigid)
+        fc, f0, f1 = (rng.normal(size=8) for _ in range(3))  # (any loads: the arithmetic is compared)
+        ph = SimpleNamespace(f=fc, omega=OMEGA if rigid else OMEGA + 3.0)
+        fake = SimpleNamespace(f0=f0, f1=f1, contact=0, system=SimpleNamespace(phases={0: ph}))
+        s = np.sort(rng.uniform(0, 0.4, int(rng.integers(1, 40))))
+        q, qd, iq = sol(np.concatenate([[0.0], s]), True)
+        diss, work = ExactModalSolver._energy_terms(fake, s[:, None], q, qd, iq)
+        en = np.array([q[0], qd[0], f0, f1, f0 - fc, ph.omega**2])
+        Q, V, D, W = scanner.rows(scanner.batch(sol.batch_operands(), en, 8), sol, s)
+        assert Q.tobytes() == q[1:].tobytes() and V.tobytes() == qd[1:].tobytes()
+        assert D.tobytes() == diss.sum(axis=1).tobytes() and W.tobytes() == work.sum(axis=1).tobytes()

@@ -208,6 +208,8 @@ def _open(path: Path):
     lib.ds_exact_scan.restype = ctypes.c_int
     lib.ds_exact_scan.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int] + [ctypes.c_double] * 3
     lib.ds_exact_scan.argtypes += [ctypes.c_void_p] * 2
+    lib.ds_modal_rows.restype = ctypes.c_int
+    lib.ds_modal_rows.argtypes = [ctypes.c_void_p, ctypes.c_int] + [ctypes.c_void_p] * 10
     return lib
 
 
@@ -1385,6 +1387,9 @@ class ExactScan:
 
     def __init__(self, lib):
         self._call = lib.ds_exact_scan
+        self._rows = lib.ds_modal_rows
+        #: the kernel's numpy_sum is ndarray.sum here (the batch's books; else the reference's batch)
+        self.numpy_sums = Locator._sums_as_numpy(lib)
         self._last_terms = None  # (terms, what _packed made of them)
         self.windows = 0  #: windows scanned here
         self.uncertain = 0  #: of them, windows left to the reference (a decision not certain)
@@ -1431,6 +1436,38 @@ class ExactScan:
         self._last_terms = (terms, packed)
         return packed
 
+    def batch(self, ops, en, m: int):
+        """A segment's handle for :meth:`rows`, from ModalSolution.batch_operands ``ops`` and the
+        energy books' constants ``en`` (6, m): the start's q and q', f0, f1, fe0, omega^2."""
+        keep = [_c(en)]
+        if ops[0] == "simple":
+            sp = _c(ops[1])
+            keep.append(sp)
+            x = _Modal(m, 1, int(ops[2]), 0, 0, 0, None, None, None, None, None, None, _addr(sp), _addr(keep[0]))
+        else:
+            und, over, rf = ops[1:]
+            parts = []
+            for rows in (und, over, rf):
+                idx, coef = _c(rows[:, 0], np.intc), _c(rows[:, 1:])
+                parts += [idx, coef]
+            keep += parts
+            ptr = [_ptr(a) if a.size else None for a in parts]
+            x = _Modal(m, 0, 0, len(und), len(over), len(rf), ptr[0], ptr[2], ptr[4], ptr[1], ptr[3], ptr[5])
+            x.en = _addr(keep[0])
+        return x, keep
+
+    def rows(self, handle, sol, s):
+        """(Q, V (k, m), D, W (k,)): the rows of q and q' at the times ``s`` (k,) [s] of the segment
+        of ``sol`` (a ModalSolution) and their books' sums, ExactModalSolver._snapshots' arithmetic
+        to the bit (ds_modal_rows, numpy's values of exp, cos and sin from sol.batch_values)."""
+        k, m = len(s), handle[0].m
+        vals = sol.batch_values(s)
+        Q, V, D, W = np.empty((k, m)), np.empty((k, m)), np.empty(k), np.empty(k)
+        args = [_ptr(a) for a in vals]
+        if self._rows(ctypes.addressof(handle[0]), k, _addr(s), *args, _addr(Q), _addr(V), _addr(D), _addr(W)):
+            raise ValueError(f"{m} modes: the compiled batch takes at most 128")
+        return Q, V, D, W
+
     def scan(self, handle, s, d: float, g_start: float, g4: float):
         """(candidates, ga) for the window's samples ``s`` (the reference's array) with spacing ``d``
         [s]: the candidate intervals as 2 i + 1 (crossed, the last) or 2 i (suspicious), and the gap
@@ -1445,6 +1482,12 @@ class ExactScan:
             self.uncertain += 1
             return None
         return cand[:n].tolist(), ga.value
+
+
+class _Modal(ctypes.Structure):
+    _fields_ = [(k, ctypes.c_int) for k in ("m", "simple", "cubic", "nu", "no", "nr")] + [
+        (k, _D) for k in ("iu", "io", "ir", "uc", "oc", "rc", "sp", "en")
+    ]
 
 
 def exact_scan():

@@ -1253,3 +1253,99 @@ int ds_exact_scan(const ds_xscan *x, const double *s, int ns, double d, double g
     }
     return n;
 }
+
+/* ---------------------------------------------------------------------------------------------
+ * The exact method's batched outputs: droopstop.solvers.exact.ExactModalSolver._snapshots' rows,
+ * the reference's arithmetic to the bit.  numpy computes the functions whose rounding depends on
+ * the platform (exp, cos, sin, power; the one form's complex products) and passes their values;
+ * this does the rest of ModalSolution._general's (or _simple's) IEEE operations in the same order,
+ * then _energy_terms' and numpy's sum of each row (numpy_sum, checked at load):
+ *
+ *   general, underdamped j:  u = e (A cos + B sin),  u' = e (CA cos + CB sin)
+ *            overdamped j:   u = A e1 + B e2,        u' = (A r1) e1 + (B r2) e2
+ *            both:           int q = a s + (0.5 b) s s + -((u' + c u) - k0) / w2,
+ *                            q = a + b s + u,  q' = b + u'
+ *            rigid free:     q = q0 + v0 s + f0 s^2 / 2 + f1 s^3 / 6 (and its rate, integral)
+ *   one form:                q = p0 + s (p1 + s (p2 + s p3)) + u, ... (_simple)
+ *   books:  diss = -(0.5 (V^2 - v0^2) + 0.5 w2 (Q^2 - q0^2)) + ((f0 + f1 s) Q - f0 q0) - f1 IQ,
+ *           work = ((fe0 + f1 s) Q - fe0 q0) - f1 IQ,  summed over the modes.
+ * --------------------------------------------------------------------------------------------- */
+typedef struct {
+    int m, simple, cubic, nu, no, nr;
+    const int *iu, *io, *ir;   /* general: the modes of the underdamped, overdamped, rigid free */
+    const double *uc;          /* nu x 9: a, b, A, B, CA, CB, c, k0, w2 */
+    const double *oc;          /* no x 9: a, b, A, B, A r1, B r2, c, k0, w2 */
+    const double *rc;          /* nr x 4: q0, v0, f0, f1 */
+    const double *sp;          /* one form, 12 x m: p0, p1, p2, p3, 2 p2, 3 p3, c, k0, 1/w2, p1/2, p2/3, p3/4 */
+    const double *en;          /* 6 x m: q0, v0 (the segment start's rows), f0, f1, fe0, w2 */
+} ds_modal;
+
+/* k rows at s (k): general: T1 = e^(rates s) (k x (nu + 2 no)), T2, T3 = cos, sin (k x nu); one
+ * form: T1, T2 = u, u' (k x m); S3, S4 = numpy's s**3, s**4 (k; general with rigid modes).  Q, V
+ * (k x m), D, W (k).  Returns 0, or -1 (more than 128 modes). */
+int ds_modal_rows(const ds_modal *M, int k, const double *s, const double *T1, const double *T2,
+                  const double *T3, const double *S3, const double *S4, double *Q, double *V, double *D, double *W)
+{
+    const int m = M->m;
+    double iq[128], dd[128], ww[128];
+    if (m > 128) return -1;
+    const double *q0 = M->en, *v0 = q0 + m, *f0 = v0 + m, *f1 = f0 + m, *fe0 = f1 + m, *w2 = fe0 + m;
+    for (int r = 0; r < k; r++) {
+        const double sr = s[r];
+        double *q = Q + (long)r * m, *qd = V + (long)r * m;
+        if (M->simple) {
+            const double *u = T1 + (long)r * m, *ud = T2 + (long)r * m, *P = M->sp;
+            for (int i = 0; i < m; i++) {
+                const double p0 = P[i], p1 = P[m + i], p2 = P[2 * m + i], p3 = P[3 * m + i];
+                double iu = -((ud[i] + P[6 * m + i] * u[i]) - P[7 * m + i]) * P[8 * m + i];
+                if (M->cubic) {
+                    q[i] = p0 + sr * (p1 + sr * (p2 + sr * p3)) + u[i];
+                    qd[i] = p1 + sr * (P[4 * m + i] + sr * P[5 * m + i]) + ud[i];
+                    iq[i] = sr * (p0 + sr * (P[9 * m + i] + sr * (P[10 * m + i] + sr * P[11 * m + i]))) + iu;
+                } else {
+                    q[i] = p0 + sr * p1 + u[i];
+                    qd[i] = p1 + ud[i];
+                    iq[i] = sr * (p0 + sr * P[9 * m + i]) + iu;
+                }
+            }
+        } else {
+            const int ne = M->nu + 2 * M->no;
+            const double *e = T1 + (long)r * ne, *cs = T2 + (long)r * M->nu, *sn = T3 + (long)r * M->nu;
+            for (int j = 0; j < M->nu; j++) {
+                const double *C = M->uc + 9 * j;
+                const int i = M->iu[j];
+                double u = e[j] * (C[2] * cs[j] + C[3] * sn[j]), ud = e[j] * (C[4] * cs[j] + C[5] * sn[j]);
+                iq[i] = C[0] * sr + 0.5 * C[1] * sr * sr + -((ud + C[6] * u) - C[7]) / C[8];
+                q[i] = C[0] + C[1] * sr + u;
+                qd[i] = C[1] + ud;
+            }
+            for (int j = 0; j < M->no; j++) {
+                const double *C = M->oc + 9 * j, e1 = e[M->nu + j], e2 = e[M->nu + M->no + j];
+                const int i = M->io[j];
+                double u = C[2] * e1 + C[3] * e2, ud = C[4] * e1 + C[5] * e2;
+                iq[i] = C[0] * sr + 0.5 * C[1] * sr * sr + -((ud + C[6] * u) - C[7]) / C[8];
+                q[i] = C[0] + C[1] * sr + u;
+                qd[i] = C[1] + ud;
+            }
+            if (M->nr) {
+                const double s2 = sr * sr, s3 = S3[r], s4 = S4[r];
+                for (int j = 0; j < M->nr; j++) {
+                    const double *C = M->rc + 4 * j;
+                    const int i = M->ir[j];
+                    q[i] = C[0] + C[1] * sr + C[2] * s2 / 2 + C[3] * s3 / 6;
+                    qd[i] = C[1] + C[2] * sr + C[3] * s2 / 2;
+                    iq[i] = C[0] * sr + C[1] * s2 / 2 + C[2] * s3 / 6 + C[3] * s4 / 24;
+                }
+            }
+        }
+        for (int i = 0; i < m; i++) {
+            const double Qi = q[i], Vi = qd[i];
+            double stored = 0.5 * (Vi * Vi - v0[i] * v0[i]) + 0.5 * w2[i] * (Qi * Qi - q0[i] * q0[i]);
+            dd[i] = -stored + ((f0[i] + f1[i] * sr) * Qi - f0[i] * q0[i]) - f1[i] * iq[i];
+            ww[i] = ((fe0[i] + f1[i] * sr) * Qi - fe0[i] * q0[i]) - f1[i] * iq[i];
+        }
+        D[r] = numpy_sum(dd, m);
+        W[r] = numpy_sum(ww, m);
+    }
+    return 0;
+}

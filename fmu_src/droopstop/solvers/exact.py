@@ -295,6 +295,42 @@ class ModalSolution:
             return q, qd, s * (p0 + s * p1h) + iu
         return tuple(np.array(r) for r in self._general_point(pt, s, True))
 
+    def batch_operands(self):
+        """For the compiled batch of rows (droopstop.kernel.ExactScan.rows; None where a mode has no
+        point form): the s-independent operands, :meth:`_point_plan`'s, as arrays: ('simple',
+        (12, m) p0, p1, p2, p3, 2 p2, 3 p3, c, k0, 1/w2, p1/2, p2/3, p3/4, cubic) or ('general',
+        underdamped (nu, 10) and overdamped (no, 10) rows (mode, a, b, A, B, CA, CB or A r1, B r2,
+        c, k0, w2), rigid free (nr, 5) rows (mode, q0, v0, f0, f1))."""
+        pt = self.__dict__.get("_pt")
+        if pt is None:
+            pt = self._point_plan()
+        if pt[0] is None:
+            return None
+        if pt[0]:
+            return ("simple", np.array([pt[3], pt[4], pt[5], pt[6], *pt[9:11], *pt[11:17]]), pt[7])
+        _, _, _, und, over, rf, _ = pt
+        return ("general", np.array(und or np.zeros((0, 10))), np.array(over or np.zeros((0, 10))),
+                np.array(rf or np.zeros((0, 5))))  # fmt: skip
+
+    def batch_values(self, s: np.ndarray) -> tuple:
+        """The values at the times ``s`` (k,) [s] of the functions whose rounding is numpy's own, as
+        _general and _simple compute them (elementwise, so the same numbers for these rows as for
+        any other batch): one form: (u, u') (k, m); general: (e^(rates s) (k, nu + 2 no), cos
+        and sin of wd s (k, nu), s**3 and s**4 (k,))."""
+        pt = self.__dict__.get("_pt")
+        if pt is None:
+            pt = self._point_plan()
+        S = s.reshape(-1, 1)
+        if pt[0]:
+            z = np.exp(pt[1] * S)
+            return np.ascontiguousarray((pt[2] * z).real), np.ascontiguousarray((pt[8] * z).real), None, None, None
+        rates, wd = pt[1], pt[2]
+        w = wd * S
+        s3 = s4 = None
+        if pt[5]:
+            s3, s4 = (S**3).ravel(), (S**4).ravel()
+        return np.exp(rates * S), np.cos(w), np.sin(w), s3, s4
+
     @staticmethod
     def _general_point(pt, s: float, full: bool) -> tuple:
         """_general's rows at one time ``s`` in Python floats: [q] or [q, q', the integral of q]."""
@@ -525,6 +561,7 @@ class ExactModalSolver(ImpactSolver):
         self._fast = {}  # id(event) -> the compiled window scan's (scanner, handle) in this segment, or None
         self._constants = {}  # id(event) -> its (g4, g(0)) in this segment (_event_constants)
         self._point_consts = None  # the segment's constants of _at
+        self._batch_handle = False  # the compiled batch of rows' handle in this segment (_batch)
 
     def _eval(self, s, integral=False):
         return self.sol(np.atleast_1d(s), integral)
@@ -539,13 +576,7 @@ class ExactModalSolver(ImpactSolver):
         np.sum of the rows _energy_terms makes of them: their IEEE operations in the same order, in
         Python floats (ModalSolution.row_lists; the sums in numpy's order, _numpy_sum_fn).  The
         batched outputs (_snapshots) take the array forms: test_drop_numerics compares the two."""
-        k = self._point_consts
-        if k is None:
-            ph = self.system.phases[self.contact]
-            q0, v0, _ = self.sol.row_lists(0.0)
-            fe0, w2 = (self.f0 - ph.f).tolist(), (ph.omega**2).tolist()
-            k = self._point_consts = (q0, v0, self.f0.tolist(), self.f1.tolist(), fe0, w2, _numpy_sum_fn())
-        q0, v0, f0, f1, fe0, w2, total = k
+        q0, v0, f0, f1, fe0, w2, total = self._at_constants()
         Q, V, IQ = self.sol.row_lists(s)
         diss, work = [], []
         for i in range(len(Q)):
@@ -555,6 +586,17 @@ class ExactModalSolver(ImpactSolver):
             diss.append(-stored + ((f0i + f1i * s) * q - f0i * a) - f1i * iq)
             work.append(((fe0[i] + f1i * s) * q - fe0[i] * a) - f1i * iq)
         return Q, V, total(diss), total(work)
+
+    def _at_constants(self) -> tuple:
+        """The segment's constants of :meth:`_at` (and of the compiled batch): the rows of q and q'
+        at its start, f0, f1, the external load's f0 and omega^2 (lists (m,)), and the sum."""
+        k = self._point_consts
+        if k is None:
+            ph = self.system.phases[self.contact]
+            q0, v0, _ = self.sol.row_lists(0.0)
+            fe0, w2 = (self.f0 - ph.f).tolist(), (ph.omega**2).tolist()
+            k = self._point_consts = (q0, v0, self.f0.tolist(), self.f1.tolist(), fe0, w2, _numpy_sum_fn())
+        return k
 
     def _segment_energy(self, s_end):
         """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity
@@ -918,15 +960,35 @@ class ExactModalSolver(ImpactSolver):
             j += 1
         return j, steps
 
+    def _batch(self):
+        """(the compiled batch of rows, this segment's handle), or None (no kernel, its sums not
+        numpy's here, more than 128 modes, or modes without a point form)."""
+        got = self._batch_handle
+        if got is False:
+            got = None
+            scanner = exact_scan()
+            usable = scanner is not None and scanner.numpy_sums and self.sol.m <= 128
+            ops = self.sol.batch_operands() if usable else None
+            if ops is not None:
+                q0, v0, f0, f1, fe0, w2, _ = self._at_constants()
+                got = (scanner, scanner.batch(ops, np.array([q0, v0, f0, f1, fe0, w2]), self.sol.m))
+            self._batch_handle = got
+        return got
+
     def _snapshots(self, times: list) -> list:
         """Snapshots at ``times`` [s] in the current segment (each as :meth:`snapshot` there)."""
-        s = np.array([0.0] + [tk - self.tau for tk in times])
-        q, qd, iq = self._eval(s, integral=True)
-        diss, work = self._energy_terms(s[1:, None], q, qd, iq)  # (_segment_energy's, row by row)
-        Q, V = q[1:], qd[1:]
-        # each row's sum is np.sum of the row's m terms (numpy sums a row of a C-ordered array as
-        # that row alone: test_drop_numerics compares them with the point-by-point books)
-        D, W = diss.sum(axis=1).tolist(), work.sum(axis=1).tolist()
+        fast = self._batch()
+        if fast is not None:  # the same rows and books compiled (bit for bit: ExactScan.rows)
+            Q, V, D, W = fast[0].rows(fast[1], self.sol, np.array([tk - self.tau for tk in times]))
+            D, W = D.tolist(), W.tolist()
+        else:
+            s = np.array([0.0] + [tk - self.tau for tk in times])
+            q, qd, iq = self._eval(s, integral=True)
+            diss, work = self._energy_terms(s[1:, None], q, qd, iq)  # (_segment_energy's, row by row)
+            Q, V = q[1:], qd[1:]
+            # each row's sum is np.sum of the row's m terms (numpy sums a row of a C-ordered array as
+            # that row alone: test_drop_numerics compares them with the point-by-point books)
+            D, W = diss.sum(axis=1).tolist(), work.sum(axis=1).tolist()
         out = []
         for k, tk in enumerate(times):
             self.t = tk
