@@ -30,7 +30,9 @@ one at every rotor-speed level).
 The exact method's event-search windows are compiled too (:class:`ExactScan`, ds_exact_scan): the
 gap's samples as sums of exponentials advanced by one complex product per sample, each decision
 of the reference's scan taken only where a bound of the samples' difference from the reference's
-cannot change it, the window the reference's otherwise.
+cannot change it, the window the reference's otherwise; and its batched output rows with their
+energy books (:meth:`ExactScan.rows`, ds_modal_rows), from numpy's own values of exp, cos, sin and
+power, every other operation the reference's in its order.
 
 The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects it, and it is
 what runs wherever the kernel cannot be loaded (no compiler, another platform), after one logged
