@@ -19,10 +19,12 @@ depend on the requested output times, so outputs do not depend on the output int
 Compiled where it gives the same numbers (issue 15): each window's crossings and suspicious
 intervals come from droopstop.kernel.ExactScan where it can certify that they are this module's
 (its sums of exponentials differ from these in the last bits, and it decides only what those
-bits cannot change; else the window is scanned here).  The event refinement and the books of
-one point evaluate the closed form through ModalSolution.q_point and row_lists: numpy's own exp,
-cos, sin and power, and the rest of the array forms' IEEE operations in Python floats, bit for
-bit (a last-bit change of the refined gap moves the 9.7 deg drop's impact loss by 3.3e-10 of its
+bits cannot change; else the window is scanned here).  The batched outputs' rows and books come
+from ExactScan.rows (numpy's own exp, cos, sin and power passed to C, which does the rest of the
+array forms' operations in their order).  The event refinement and the books of one point
+evaluate the closed form through ModalSolution.q_point and row_lists: numpy's own exp, cos, sin
+and power, and the rest of the array forms' IEEE operations in Python floats, bit for bit (a
+last-bit change of the refined gap moves the 9.7 deg drop's impact loss by 3.3e-10 of its
 range, measured: so these must be the reference's numbers, not nearly them).
 
 Damping dissipation per mode comes from the exact modal energy identity (no quadrature)::
