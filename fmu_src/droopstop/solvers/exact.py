@@ -387,15 +387,15 @@ class ModalSolution:
         else:
             sig, wd, A, B = self.und
             r1, r2, Ao, Bo = self.over
-            a_, b, c = self.a_, self.b, self.c
-            k0 = self.ud0 + c * self.u0  # (_general's, of the modes with omega > 0)
-            ca, cb = -sig * A + wd * B, -sig * B - wd * A
-            und = [(int(i), float(a_[i]), float(b[i]), float(A[j]), float(B[j]), float(ca[j]), float(cb[j]),
-                    float(c[i]), float(k0[i]), float(self.w2[i])) for j, i in enumerate(self.i_und)]  # fmt: skip
-            ar, br = Ao * r1, Bo * r2
-            over = [(int(i), float(a_[i]), float(b[i]), float(Ao[j]), float(Bo[j]), float(ar[j]), float(br[j]),
-                     float(c[i]), float(k0[i]), float(self.w2[i])) for j, i in enumerate(self.i_over)]  # fmt: skip
-            rf = [(int(i), *(float(v[j]) for v in self.rf)) for j, i in enumerate(self.i_rf)]
+            k0 = self.ud0 + self.c * self.u0  # (_general's, of the modes with omega > 0)
+            # per mode (as Python floats: one conversion of each array, not one per element)
+            a_, b, c, k0, w2 = (v.tolist() for v in (self.a_, self.b, self.c, k0, self.w2))
+            und = zip(self.i_und.tolist(), A.tolist(), B.tolist(), (-sig * A + wd * B).tolist(),
+                      (-sig * B - wd * A).tolist())  # fmt: skip
+            und = [(i, a_[i], b[i], x, y, p, q, c[i], k0[i], w2[i]) for i, x, y, p, q in und]
+            over = zip(self.i_over.tolist(), Ao.tolist(), Bo.tolist(), (Ao * r1).tolist(), (Bo * r2).tolist())
+            over = [(i, a_[i], b[i], x, y, p, q, c[i], k0[i], w2[i]) for i, x, y, p, q in over]
+            rf = [(i, *v) for i, *v in zip(self.i_rf.tolist(), *(v.tolist() for v in self.rf))]
             pt = (False, np.concatenate([-sig, r1, r2]), wd, und, over, rf, self.m)
         self._pt = pt
         return pt
