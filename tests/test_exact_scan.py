@@ -261,3 +261,42 @@ def test_the_compiled_batch_of_rows_is_the_references_to_the_bit(engine, over, r
         Q, V, D, W = scanner.rows(scanner.batch(sol.batch_operands(), en, 8), sol, s)
         assert Q.tobytes() == q[1:].tobytes() and V.tobytes() == qd[1:].tobytes()
         assert D.tobytes() == diss.sum(axis=1).tobytes() and W.tobytes() == work.sum(axis=1).tobytes()
+
+
+def test_the_compiled_window_decides_as_the_reference_with_loads_many_modes_and_late_windows(engine):
+    """As above with 16 modes (frequencies up to 30000 rad/s, two overdamped), a load's part of the
+    gap (l0 + l1 s) and windows up to seconds after the phase start."""
+    engine("compiled")
+    scanner = K.exact_scan()
+    rng = np.random.default_rng(37)
+    omega = np.concatenate([[0.0], np.sort(rng.uniform(20, 30000, 15))])
+    sure = 0
+    for k in range(300):
+        c = 2 * omega * rng.uniform(0.0005, 0.3, 16)
+        c[0] = 0.0
+        if k % 2:
+            c[-2:] = 2 * omega[-2:] * np.array([1.1, 1.5])
+        q0 = rng.normal(size=16) * 10.0 ** -rng.uniform(0, 6, 16)
+        v0 = rng.normal(size=16) * 10.0 ** -rng.uniform(0, 4, 16) * (omega + 1)
+        sol = ModalSolution(q0, v0, rng.normal(size=16), rng.normal(size=16) * (omega**2 * 1e-3 + 1), omega, c)
+        row = rng.normal(size=16) * (rng.uniform(size=16) < 0.7)
+        row[1] += 0.1
+        d = min(1e-3, 0.25 / omega[np.abs(row) > 0].max())
+        s = np.arange(0, WINDOW_SAMPLES + 1) * d + int(rng.integers(0, 1500)) * WINDOW_SAMPLES * d
+        q, qd = sol(s)
+        base = q @ row
+        off = -base[int(rng.integers(1, len(s)))] + rng.normal() * 10.0 ** rng.uniform(-14, -3) * np.abs(base).max()
+        l0, l1 = (rng.normal() * 1e-3, rng.normal() * 1e-3) if k % 3 else (0.0, 0.0)
+        ev = GapEvent(row=row, off=float(off), falling=bool(k % 4 < 2), target=1, kind="contact", stop="droop",
+                      inside=False)  # fmt: skip
+        gv, dv = base + off + (l0 + l1 * s), qd @ row + l1
+        g4 = float(np.abs(row) @ sol.m4)
+        want = ExactModalSolver._candidates(ev, s, gv, dv, g4)
+        handle = scanner.prepare(sol.terms(), row, ev.off, l0, l1, ev.falling, 16)
+        got = scanner.scan(handle, s, d, float(gv[0]), g4)  # (g(0) where s[0] = 0: the reference's own)
+        if got is not None:
+            sure += 1
+            assert got[0] == want
+            if want and want[-1] & 1:
+                assert (got[1] > 0) == (gv[want[-1] >> 1] > 0)
+    assert sure > 200
