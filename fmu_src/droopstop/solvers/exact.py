@@ -121,6 +121,9 @@ class ModalStructure:
         self.r21 = self.r2 - self.r1
         self.r14, self.r24 = self.r1**4, self.r2**4
         self.k3_rd = np.abs(c[self.i_rd]) ** 3
+        # ModalSolution.terms' rates and their modes (the underdamped, each overdamped mode's two)
+        self.lam_terms = np.concatenate([-sig[self.i_und] + 1j * self.wd, self.r1 + 0j, self.r2 + 0j])
+        self.mode_terms = np.concatenate([self.i_und, self.i_over, self.i_over])
         self.simple = len(self.i_crit) == len(self.i_over) == len(self.i_rd) == 0
         if self.simple:
             S, W = np.zeros(self.m), np.zeros(self.m)
@@ -145,6 +148,7 @@ class ModalSolution:
     def __init__(self, q0, v0, f0, f1, omega, c, structure=None):
         q0, v0, f0, f1 = (np.asarray(a, float) for a in (q0, v0, f0, f1))
         st = structure if structure is not None else ModalStructure(omega, c)
+        self._structure = st
         self.m, c, pos, wp2 = st.m, st.c, st.pos, st.wp2
         self.i_und, self.i_crit, self.i_over = st.i_und, st.i_crit, st.i_over
         self.i_pos, self.i_rf, self.i_rd = st.i_pos, st.i_rf, st.i_rd
@@ -207,39 +211,29 @@ class ModalSolution:
         with the exponential terms summed per mode.  Returns (lam, amp, amp_d, mode) (T,) (complex,
         complex, complex, int: the mode of each term) and P (4, m), Pd (3, m).  The same functions
         as __call__'s, not its arithmetic: its values agree with __call__'s to round-off."""
-        got = getattr(self, "_terms", False)
+        got = self.__dict__.get("_terms", False)
         if got is not False:
             return got
-        self._terms = None
-        if len(self.i_crit) or len(self.i_rd):
-            return None
-        P, Pd = np.zeros((4, self.m)), np.zeros((3, self.m))
-        lam, amp, amp_d, mode = [], [], [], []
-        i = self.i_und
-        if self.simple:
-            P[:] = self._poly
-            lam.append(self._lam[i])
-            amp.append(self._amp[0][i])
-            amp_d.append(self._amp[1][i])
-        else:
-            sig, wd, A, B = self.und
-            lam.append(-sig + 1j * wd)
-            amp.append(A - 1j * B)
-            amp_d.append((-sig * A + wd * B) - 1j * (-sig * B - wd * A))
-            p = self.i_pos
-            P[0, p], P[1, p] = self.a_[p], self.b[p]
-            q0, v0, f0, f1 = self.rf
-            P[:, self.i_rf] = q0, v0, f0 / 2, f1 / 6
-        mode.append(i)
-        Pd[0], Pd[1], Pd[2] = P[1], 2 * P[2], 3 * P[3]
-        if len(self.i_over):
-            r1, r2, A, B = self.over
-            for r, a in ((r1, A), (r2, B)):
-                lam.append(r + 0j)
-                amp.append(a + 0j)
-                amp_d.append(r * a + 0j)
-                mode.append(self.i_over)
-        self._terms = (*(np.concatenate(v) for v in (lam, amp, amp_d, mode)), P, Pd)
+        pt = self.__dict__.get("_pt") or self._point_plan()
+        if pt[0] is None:
+            self._terms = None
+        elif pt[0]:  # the one form's own arrays, every mode (a rigid mode's term is zero)
+            P = self._poly
+            self._terms = (self._lam, self._amp[0], self._amp[1], np.arange(self.m), P, np.array([P[1], pt[9], pt[10]]))
+        else:  # from the point plan's operands: the underdamped, then each overdamped mode's two rates
+            und, over, rf = pt[3], pt[4], pt[5]
+            st = self._structure
+            amp = [complex(A, -B) for _, _, _, A, B, *_ in und] + [A for _, _, _, A, *_ in over]
+            amp += [B for _, _, _, _, B, *_ in over]
+            amp_d = [complex(CA, -CB) for *_, CA, CB, _, _, _ in und] + [Ar for *_, Ar, _, _, _, _ in over]
+            amp_d += [Br for *_, Br, _, _, _ in over]
+            P = np.zeros((4, self.m))
+            for i, a_, b, *_ in und + over:
+                P[0, i], P[1, i] = a_, b
+            for i, q0, v0, f0, f1 in rf:
+                P[:, i] = q0, v0, f0 / 2, f1 / 6
+            Pd = np.array([P[1], 2 * P[2], 3 * P[3]])
+            self._terms = (st.lam_terms, np.array(amp, complex), np.array(amp_d, complex), st.mode_terms, P, Pd)
         return self._terms
 
     def q_point(self, s: float) -> np.ndarray:
