@@ -163,12 +163,17 @@ def test_exact_drops_with_the_compiled_scan_are_the_references_to_the_bit(engine
 
 @pytest.mark.cpu_sensitive
 @pytest.mark.parametrize("over, rigid", [(False, True), (True, True), (True, False), (False, False)])
-def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid):
+@pytest.mark.parametrize("slope", [True, False])
+def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid, slope):
     """ModalSolution.q_point (the event refinement's evaluation) and rows (the books' and the
-    switches') against __call__, bit for bit."""
+    switches') against __call__, bit for bit, with and without a load slope (q_point skips numpy's
+    s**3 without one)."""
     rng = np.random.default_rng(17)
     for _ in range(40):
         sol = _solution(rng, over, rigid)
+        if not slope:
+            omega = OMEGA if rigid else OMEGA + 3.0
+            sol = ModalSolution(rng.normal(size=8), rng.normal(size=8), rng.normal(size=8), np.zeros(8), omega, sol.c)
         for s in np.concatenate([[0.0, 5e-324, 1e-300], rng.uniform(0, 0.6, 60), rng.uniform(0, 1e-4, 20)]).tolist():
             got, want = sol.q_point(s), sol(np.atleast_1d(s))[0]
             assert got.shape == want.shape == (1, 8) and got.dtype == want.dtype

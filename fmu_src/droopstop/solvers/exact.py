@@ -342,8 +342,9 @@ class ModalSolution:
             for j, (i, a_, b, A, B, *_) in enumerate(over):
                 q[i] = a_ + b * s + (A * e[k + j] + B * e[k + n_over + j])
             if rf:
-                s3 = float((np.array([[s]]) ** 3)[0, 0])  # (numpy's s**2 is s * s; its s**3 is its power)
-                s2 = s * s
+                s2 = s * s  # (numpy's s**2 is s * s; its s**3 is its power, asked only when a slope
+                # needs it: f1 * s3 is a zero of f1's sign for any finite s3 >= 0 when f1 = 0)
+                s3 = float((np.array([[s]]) ** 3)[0, 0]) if any(f1 for *_, f1 in rf) else s2 * s
                 for i, q0, v0, f0, f1 in rf:
                     q[i] = q0 + v0 * s + f0 * s2 / 2 + f1 * s3 / 6
             return (q,)
