@@ -165,9 +165,8 @@ def test_exact_drops_with_the_compiled_scan_are_the_references_to_the_bit(engine
 @pytest.mark.parametrize("over, rigid", [(False, True), (True, True), (True, False), (False, False)])
 @pytest.mark.parametrize("slope", [True, False])
 def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid, slope):
-    """ModalSolution.q_point (the event refinement's evaluation) and rows (the books' and the
-    switches') against __call__, bit for bit, with and without a load slope (q_point skips numpy's
-    s**3 without one)."""
+    """ModalSolution.q_point (the event refinement's evaluation) against __call__, bit for bit, with
+    and without a load slope (q_point skips numpy's s**3 without one)."""
     rng = np.random.default_rng(17)
     for _ in range(40):
         sol = _solution(rng, over, rigid)
@@ -178,14 +177,9 @@ def test_one_point_of_the_closed_form_is_the_array_forms_to_the_bit(over, rigid,
             got, want = sol.q_point(s), sol(np.atleast_1d(s))[0]
             assert got.shape == want.shape == (1, 8) and got.dtype == want.dtype
             assert got.tobytes() == want.tobytes(), s
-            # and the rows of the books (values, rates, integrals) against the segment's evaluation
-            full = sol(np.array([0.0, s]), True)
-            for got, want in zip(sol.rows(s), full):
-                assert got.shape == (8,) and got.tobytes() == want[1].tobytes(), s
     omega, c = np.array([10.0, 50.0]), np.array([0.2, 100.0])  # critically damped: the array form
     crit = ModalSolution(np.ones(2), np.ones(2), np.zeros(2), np.zeros(2), omega, c)
     assert crit.q_point(0.3).tobytes() == crit(np.array([0.3]))[0].tobytes()
-    assert all(a.tobytes() == b[0].tobytes() for a, b in zip(crit.rows(0.3), crit(np.array([0.3]), True)))
 
 
 def test_exact_drops_in_two_threads_are_each_as_alone(engine, model_blade_model):
@@ -206,22 +200,6 @@ def test_exact_drops_in_two_threads_are_each_as_alone(engine, model_blade_model)
     with ThreadPoolExecutor(2) as pool:
         together = list(pool.map(run, angles))
     assert all(got == alone[a] for got, a in zip(together, angles))
-
-
-def test_the_books_sums_are_numpys_to_the_bit():
-    """The one-point books (ExactModalSolver._at) sum their modes' terms in numpy's order: here the
-    replica itself (the check made once per process passed), on draws of 1 to 128 terms, signed
-    zeros, and the model blade's own terms through the drops above."""
-    from droopstop.solvers.exact import _numpy_sum_fn, _pairwise_sum
-
-    assert _numpy_sum_fn() is _pairwise_sum
-    rng = np.random.default_rng(23)
-    for n in range(1, 129):
-        for _ in range(20):
-            a = rng.standard_normal(n) * 10.0 ** rng.uniform(-12, 12, n)
-            assert np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes(), n
-    for a in (np.full(8, -0.0), np.full(3, -0.0), np.array([-0.0, 1e-300, -1e-300] * 4)):
-        assert np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes()
 
 
 @pytest.mark.parametrize("over", [False, True])
@@ -246,8 +224,8 @@ def test_a_shared_modal_structure_changes_no_bit(over):
 @pytest.mark.cpu_sensitive
 @pytest.mark.parametrize("over, rigid", [(False, True), (True, True), (True, False), (False, False)])
 def test_the_compiled_batch_of_rows_is_the_references_to_the_bit(engine, over, rigid):
-    """ExactScan.rows (the batched outputs' rows and books) against _snapshots' array forms:
-    ModalSolution.__call__ on [0, s...], _energy_terms, numpy's row sums."""
+    """ExactScan.rows (the rows and books of the batched outputs and of one point) against the array
+    forms: ModalSolution.__call__ on [0, s...], _energy_terms, numpy's row sums."""
     from types import SimpleNamespace
 
     engine("compiled")
@@ -260,12 +238,21 @@ def test_the_compiled_batch_of_rows_is_the_references_to_the_bit(engine, over, r
         ph = SimpleNamespace(f=fc, omega=OMEGA if rigid else OMEGA + 3.0)
         fake = SimpleNamespace(f0=f0, f1=f1, contact=0, system=SimpleNamespace(phases={0: ph}))
         s = np.sort(rng.uniform(0, 0.4, int(rng.integers(1, 40))))
-        q, qd, iq = sol(np.concatenate([[0.0], s]), True)
-        diss, work = ExactModalSolver._energy_terms(fake, s[:, None], q, qd, iq)
-        en = np.array([q[0], qd[0], f0, f1, f0 - fc, ph.omega**2])
+        s = np.concatenate([[0.0], s])  # (the segment's start first, as _snapshots and _at ask)
+        q, qd, iq = sol(s, True)
+        diss, work = ExactModalSolver._energy_terms(fake, s[1:, None], q, qd, iq)
+        en = np.array([f0, f1, f0 - fc, ph.omega**2])
         Q, V, D, W = scanner.rows(scanner.batch(sol.batch_operands(), en, 8), sol, s)
-        assert Q.tobytes() == q[1:].tobytes() and V.tobytes() == qd[1:].tobytes()
-        assert D.tobytes() == diss.sum(axis=1).tobytes() and W.tobytes() == work.sum(axis=1).tobytes()
+        assert Q.tobytes() == q.tobytes() and V.tobytes() == qd.tobytes()
+        assert D[0] == W[0] == 0.0
+        assert D[1:].tobytes() == diss.sum(axis=1).tobytes() and W[1:].tobytes() == work.sum(axis=1).tobytes()
+        # and one point, as _at asks it: its books as np.sum of the single row (_at's reference path)
+        one = s[:2]
+        q, qd, iq = sol(one, True)
+        diss, work = ExactModalSolver._energy_terms(fake, one[1:, None], q, qd, iq)
+        Q, V, D, W = scanner.rows(scanner.batch(sol.batch_operands(), en, 8), sol, one)
+        assert Q[1].tobytes() == q[1].tobytes() and V[1].tobytes() == qd[1].tobytes()
+        assert float(D[1]) == float(np.sum(diss[0])) and float(W[1]) == float(np.sum(work[0]))
 
 
 def test_the_compiled_window_decides_as_the_reference_with_loads_many_modes_and_late_windows(engine):

@@ -1440,7 +1440,7 @@ class ExactScan:
 
     def batch(self, ops, en, m: int):
         """A segment's handle for :meth:`rows`, from ModalSolution.batch_operands ``ops`` and the
-        energy books' constants ``en`` (6, m): the start's q and q', f0, f1, fe0, omega^2."""
+        energy books' constants ``en`` (4, m): f0, f1, fe0 (the external load's f0), omega^2."""
         keep = [_c(en)]
         if ops[0] == "simple":
             sp = _c(ops[1])
@@ -1460,8 +1460,10 @@ class ExactScan:
 
     def rows(self, handle, sol, s):
         """(Q, V (k, m), D, W (k,)): the rows of q and q' at the times ``s`` (k,) [s] of the segment
-        of ``sol`` (a ModalSolution) and their books' sums, ExactModalSolver._snapshots' arithmetic
-        to the bit (ds_modal_rows, numpy's values of exp, cos and sin from sol.batch_values)."""
+        of ``sol`` (a ModalSolution), s[0] = 0 its start, and the books' sums over [0, s_i]
+        (D[0] = W[0] = 0): the arithmetic of ``sol(s, integral=True)``, _energy_terms and numpy's
+        row sums, to the bit (ds_modal_rows, numpy's values of exp, cos and sin from
+        sol.batch_values)."""
         k, m = len(s), handle[0].m
         vals = sol.batch_values(s)
         Q, V, D, W = np.empty((k, m)), np.empty((k, m)), np.empty(k), np.empty(k)

@@ -1259,7 +1259,8 @@ int ds_exact_scan(const ds_xscan *x, const double *s, int ns, double d, double g
  * the reference's arithmetic to the bit.  numpy computes the functions whose rounding depends on
  * the platform (exp, cos, sin, power; the one form's complex products) and passes their values;
  * this does the rest of ModalSolution._general's (or _simple's) IEEE operations in the same order,
- * then _energy_terms' and numpy's sum of each row (numpy_sum, checked at load):
+ * then _energy_terms' and numpy's sum of each row (numpy_sum, checked at load), the books from the
+ * batch's first row, the segment's start:
  *
  *   general, underdamped j:  u = e (A cos + B sin),  u' = e (CA cos + CB sin)
  *            overdamped j:   u = A e1 + B e2,        u' = (A r1) e1 + (B r2) e2
@@ -1277,19 +1278,21 @@ typedef struct {
     const double *oc;          /* no x 9: a, b, A, B, A r1, B r2, c, k0, w2 */
     const double *rc;          /* nr x 4: q0, v0, f0, f1 */
     const double *sp;          /* one form, 12 x m: p0, p1, p2, p3, 2 p2, 3 p3, c, k0, 1/w2, p1/2, p2/3, p3/4 */
-    const double *en;          /* 6 x m: q0, v0 (the segment start's rows), f0, f1, fe0, w2 */
+    const double *en;          /* 4 x m: f0, f1, fe0, w2 */
 } ds_modal;
 
-/* k rows at s (k): general: T1 = e^(rates s) (k x (nu + 2 no)), T2, T3 = cos, sin (k x nu); one
- * form: T1, T2 = u, u' (k x m); S3, S4 = numpy's s**3, s**4 (k; general with rigid modes).  Q, V
- * (k x m), D, W (k).  Returns 0, or -1 (more than 128 modes). */
+/* k rows at s (k), the first the segment's start (s = 0, as the reference evaluates [0, s...]):
+ * general: T1 = e^(rates s) (k x (nu + 2 no)), T2, T3 = cos, sin (k x nu); one form: T1, T2 = u,
+ * u' (k x m); S3, S4 = numpy's s**3, s**4 (k; general with rigid modes).  Q, V (k x m); D, W (k;
+ * the books of rows 1.. k - 1 from row 0, D[0] = W[0] = 0).  Returns 0, or -1 (more than 128
+ * modes). */
 int ds_modal_rows(const ds_modal *M, int k, const double *s, const double *T1, const double *T2,
                   const double *T3, const double *S3, const double *S4, double *Q, double *V, double *D, double *W)
 {
     const int m = M->m;
     double iq[128], dd[128], ww[128];
     if (m > 128) return -1;
-    const double *q0 = M->en, *v0 = q0 + m, *f0 = v0 + m, *f1 = f0 + m, *fe0 = f1 + m, *w2 = fe0 + m;
+    const double *q0 = Q, *v0 = V, *f0 = M->en, *f1 = f0 + m, *fe0 = f1 + m, *w2 = fe0 + m;
     for (int r = 0; r < k; r++) {
         const double sr = s[r];
         double *q = Q + (long)r * m, *qd = V + (long)r * m;
@@ -1337,6 +1340,10 @@ int ds_modal_rows(const ds_modal *M, int k, const double *s, const double *T1, c
                     iq[i] = C[0] * sr + C[1] * s2 / 2 + C[2] * s3 / 6 + C[3] * s4 / 24;
                 }
             }
+        }
+        if (r == 0) { /* the start: q0, v0 of the books */
+            D[0] = W[0] = 0.0;
+            continue;
         }
         for (int i = 0; i < m; i++) {
             const double Qi = q[i], Vi = qd[i];

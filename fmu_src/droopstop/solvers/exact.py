@@ -19,13 +19,13 @@ depend on the requested output times, so outputs do not depend on the output int
 Compiled where it gives the same numbers (issue 15): each window's crossings and suspicious
 intervals come from droopstop.kernel.ExactScan where it can certify that they are this module's
 (its sums of exponentials differ from these in the last bits, and it decides only what those
-bits cannot change; else the window is scanned here).  The batched outputs' rows and books come
-from ExactScan.rows (numpy's own exp, cos, sin and power passed to C, which does the rest of the
-array forms' operations in their order).  The event refinement and the books of one point
-evaluate the closed form through ModalSolution.q_point and row_lists: numpy's own exp, cos, sin
-and power, and the rest of the array forms' IEEE operations in Python floats, bit for bit (a
-last-bit change of the refined gap moves the 9.7 deg drop's impact loss by 3.3e-10 of its
-range, measured: so these must be the reference's numbers, not nearly them).
+bits cannot change; else the window is scanned here).  The rows and books of the outputs and
+of each point that closes a segment come from ExactScan.rows: numpy's own exp, cos, sin and power
+passed to C, which does the rest of the array forms' operations in their order.  The event
+refinement evaluates the gap through ModalSolution.q_point: those numpy calls, and the rest of
+the array forms' IEEE operations in Python floats.  All of it bit for bit: a last-bit change of
+the refined gap moves the 9.7 deg drop's impact loss by 3.3e-10 of its range (measured), so these
+must be the reference's numbers, not nearly them.
 
 Damping dissipation per mode comes from the exact modal energy identity (no quadrature)::
 
@@ -49,44 +49,6 @@ if TYPE_CHECKING:
 __all__ = ["ExactModalSolver", "ModalSolution", "ModalStructure"]
 
 WINDOW_SAMPLES = 1024
-
-
-def _pairwise_sum(a: list) -> float:
-    """The sum of ``a`` (at most 128 floats) in the order ndarray.sum adds a contiguous array (its
-    pairwise summation's base case: in order below 8 terms, else eight accumulators over blocks of
-    eight, then the rest, after numpy's identity 0.0)."""
-    n = len(a)
-    if n < 8:
-        res = 0.0
-        for x in a:
-            res += x
-        return res
-    r0, r1, r2, r3, r4, r5, r6, r7 = a[:8]
-    i = 8
-    while i < n - n % 8:
-        r0, r1, r2, r3 = r0 + a[i], r1 + a[i + 1], r2 + a[i + 2], r3 + a[i + 3]
-        r4, r5, r6, r7 = r4 + a[i + 4], r5 + a[i + 5], r6 + a[i + 6], r7 + a[i + 7]
-        i += 8
-    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    for x in a[i:]:
-        res += x
-    return 0.0 + res
-
-
-def _numpy_sum_fn():
-    """_pairwise_sum where it is float(np.sum) here, bit for bit (fixed draws of 1 to 128 terms and
-    signed zeros), else np.sum itself: checked once per process."""
-    global _SUM
-    if _SUM is None:
-        rng = np.random.default_rng(15)
-        draws = [rng.standard_normal(n) * 10.0 ** rng.uniform(-9, 9, n) for n in range(1, 129) for _ in range(3)]
-        draws += [np.full(n, -0.0) for n in (1, 7, 8, 9, 17)] + [np.array([0.0, -0.0] * 5)]
-        same = all(np.float64(_pairwise_sum(a.tolist())).tobytes() == np.sum(a).tobytes() for a in draws)
-        _SUM = _pairwise_sum if same else (lambda a: float(np.sum(np.array(a))))
-    return _SUM
-
-
-_SUM = None
 
 
 class ModalStructure:
@@ -214,7 +176,7 @@ class ModalSolution:
         got = self.__dict__.get("_terms", False)
         if got is not False:
             return got
-        pt = self.__dict__.get("_pt") or self._point_plan()
+        pt = self._point_plan()
         if pt[0] is None:
             self._terms = None
         elif pt[0]:  # the one form's own arrays, every mode (a rigid mode's term is zero)
@@ -245,9 +207,7 @@ class ModalSolution:
         calls on the same operands (elementwise: an element's value does not depend on its
         neighbours), and the rest, the same IEEE operations in the same order, in Python floats
         (or numpy's on (m,) arrays, the one form's)."""
-        pt = self.__dict__.get("_pt")
-        if pt is None:
-            pt = self._point_plan()
+        pt = self._point_plan()
         if pt[0] is None:
             return self(np.array([s]))[0]
         if pt[0]:  # the one form: q = p0 + s (p1 + s (p2 + s p3)) + Re(amp e^(lam s)) (see _simple)
@@ -256,40 +216,7 @@ class ModalSolution:
             if cubic:
                 return (p0 + s * (p1 + s * (p2 + s * p3)) + u).reshape(1, -1)
             return (p0 + s * p1 + u).reshape(1, -1)
-        return np.array([self._general_point(pt, s, False)[0]])
-
-    def row_lists(self, s: float) -> tuple:
-        """:meth:`rows` as three lists of floats."""
-        pt = self.__dict__.get("_pt")
-        if pt is None:
-            pt = self._point_plan()
-        if pt[0] is False:
-            return self._general_point(pt, s, True)
-        return tuple(a.tolist() for a in self.rows(s))
-
-    def rows(self, s: float) -> tuple:
-        """(q, q', the integral of q) at one time ``s`` [s]: three (m,) arrays, bit for bit the row of
-        ``s`` in ``self([..., s, ...], integral=True)`` (see :meth:`q_point`)."""
-        pt = self.__dict__.get("_pt")
-        if pt is None:
-            pt = self._point_plan()
-        if pt[0] is None:
-            return tuple(a[0] for a in self(np.array([s]), True))
-        if pt[0]:  # _simple's arithmetic on (m,) arrays
-            _, lam, amp, p0, p1, p2, p3, cubic, amp_d, p2x2, p3x3, c, k0, inv_w2, p1h, p2t, p3q = pt
-            z = np.exp(lam * s)
-            u, ud = (amp * z).real, (amp_d * z).real
-            if cubic:
-                q = p0 + s * (p1 + s * (p2 + s * p3)) + u
-                qd = p1 + s * (p2x2 + s * p3x3) + ud
-            else:
-                q = p0 + s * p1 + u
-                qd = p1 + ud
-            iu = -((ud + c * u) - k0) * inv_w2
-            if cubic:
-                return q, qd, s * (p0 + s * (p1h + s * (p2t + s * p3q))) + iu
-            return q, qd, s * (p0 + s * p1h) + iu
-        return tuple(np.array(r) for r in self._general_point(pt, s, True))
+        return np.array([self._general_q(pt, s)])
 
     def batch_operands(self):
         """For the compiled batch of rows (droopstop.kernel.ExactScan.rows; None where a mode has no
@@ -297,9 +224,7 @@ class ModalSolution:
         (12, m) p0, p1, p2, p3, 2 p2, 3 p3, c, k0, 1/w2, p1/2, p2/3, p3/4, cubic) or ('general',
         underdamped (nu, 10) and overdamped (no, 10) rows (mode, a, b, A, B, CA, CB or A r1, B r2,
         c, k0, w2), rigid free (nr, 5) rows (mode, q0, v0, f0, f1))."""
-        pt = self.__dict__.get("_pt")
-        if pt is None:
-            pt = self._point_plan()
+        pt = self._point_plan()
         if pt[0] is None:
             return None
         if pt[0]:
@@ -313,9 +238,7 @@ class ModalSolution:
         _general and _simple compute them (elementwise, so the same numbers for these rows as for
         any other batch): one form: (u, u') (k, m); general: (e^(rates s) (k, nu + 2 no), cos
         and sin of wd s (k, nu), s**3 and s**4 (k,))."""
-        pt = self.__dict__.get("_pt")
-        if pt is None:
-            pt = self._point_plan()
+        pt = self._point_plan()
         S = s.reshape(-1, 1)
         if pt[0]:
             z = np.exp(pt[1] * S)
@@ -328,50 +251,32 @@ class ModalSolution:
         return np.exp(rates * S), np.cos(w), np.sin(w), s3, s4
 
     @staticmethod
-    def _general_point(pt, s: float, full: bool) -> tuple:
-        """_general's rows at one time ``s`` in Python floats: [q] or [q, q', the integral of q]."""
+    def _general_q(pt, s: float) -> list:
+        """_general's row of q at one time ``s`` in Python floats (the same IEEE operations)."""
         _, rates, wd, und, over, rf, m = pt
         e = np.exp(rates * s).tolist()  # e^(-sig s) of the underdamped modes, then e^(r1 s), e^(r2 s)
         w = wd * s
         cs, sn = np.cos(w).tolist(), np.sin(w).tolist()
         q = [0.0] * m
-        if not full:
-            for j, (i, a_, b, A, B, *_) in enumerate(und):
-                q[i] = a_ + b * s + e[j] * (A * cs[j] + B * sn[j])
-            k, n_over = len(und), len(over)
-            for j, (i, a_, b, A, B, *_) in enumerate(over):
-                q[i] = a_ + b * s + (A * e[k + j] + B * e[k + n_over + j])
-            if rf:
-                s2 = s * s  # (numpy's s**2 is s * s; its s**3 is its power, asked only when a slope
-                # needs it: f1 * s3 is a zero of f1's sign for any finite s3 >= 0 when f1 = 0)
-                s3 = float((np.array([[s]]) ** 3)[0, 0]) if any(f1 for *_, f1 in rf) else s2 * s
-                for i, q0, v0, f0, f1 in rf:
-                    q[i] = q0 + v0 * s + f0 * s2 / 2 + f1 * s3 / 6
-            return (q,)
-        qd, iq = [0.0] * m, [0.0] * m
-        for j, (i, a_, b, A, B, CA, CB, c, k0, w2) in enumerate(und):
-            ej, cj, sj = e[j], cs[j], sn[j]
-            u, ud = ej * (A * cj + B * sj), ej * (CA * cj + CB * sj)
-            iq[i] = a_ * s + 0.5 * b * s * s + -((ud + c * u) - k0) / w2
-            q[i], qd[i] = a_ + b * s + u, b + ud
+        for j, (i, a_, b, A, B, *_) in enumerate(und):
+            q[i] = a_ + b * s + e[j] * (A * cs[j] + B * sn[j])
         k, n_over = len(und), len(over)
-        for j, (i, a_, b, A, B, Ar1, Br2, c, k0, w2) in enumerate(over):
-            e1, e2 = e[k + j], e[k + n_over + j]
-            u, ud = A * e1 + B * e2, Ar1 * e1 + Br2 * e2
-            iq[i] = a_ * s + 0.5 * b * s * s + -((ud + c * u) - k0) / w2
-            q[i], qd[i] = a_ + b * s + u, b + ud
+        for j, (i, a_, b, A, B, *_) in enumerate(over):
+            q[i] = a_ + b * s + (A * e[k + j] + B * e[k + n_over + j])
         if rf:
-            S = np.array([[s]])
-            s2, s3, s4 = s * s, float((S**3)[0, 0]), float((S**4)[0, 0])
+            s2 = s * s  # (numpy's s**2 is s * s; its s**3 is its power, asked only when a slope
+            # needs it: f1 * s3 is a zero of f1's sign for any finite s3 >= 0 when f1 = 0)
+            s3 = float((np.array([[s]]) ** 3)[0, 0]) if any(f1 for *_, f1 in rf) else s2 * s
             for i, q0, v0, f0, f1 in rf:
                 q[i] = q0 + v0 * s + f0 * s2 / 2 + f1 * s3 / 6
-                qd[i] = v0 + f0 * s + f1 * s2 / 2
-                iq[i] = q0 * s + v0 * s2 / 2 + f0 * s3 / 6 + f1 * s4 / 24
-        return q, qd, iq
+        return q
 
     def _point_plan(self):
-        """The operands of q_point and rows, once per solution (each the reference's own value of
-        its s-independent part)."""
+        """The operands of q_point and of the compiled batch, once per solution (each the
+        reference's own value of its s-independent part)."""
+        pt = self.__dict__.get("_pt")
+        if pt is not None:
+            return pt
         if self.simple:
             P = self._poly
             u0, ud0 = self._u0
@@ -557,7 +462,6 @@ class ExactModalSolver(ImpactSolver):
         self._window = None  # cached ((searched, w_end), hit) of the current search window
         self._fast = {}  # id(event) -> the compiled window scan's (scanner, handle) in this segment, or None
         self._constants = {}  # id(event) -> its (g4, g(0)) in this segment (_event_constants)
-        self._point_consts = None  # the segment's constants of _at
         self._batch_handle = False  # the compiled batch of rows' handle in this segment (_batch)
 
     def _eval(self, s, integral=False):
@@ -568,32 +472,16 @@ class ExactModalSolver(ImpactSolver):
         return q[0], qd[0]
 
     def _at(self, s: float) -> tuple:
-        """(x, v, dissipation, external work) at ``s`` [s] after tau: the state (m,) as lists and the
-        books over [tau, tau + s] [J], bit for bit the rows of ``_eval([0, s], integral=True)`` and
-        np.sum of the rows _energy_terms makes of them: their IEEE operations in the same order, in
-        Python floats (ModalSolution.row_lists; the sums in numpy's order, _numpy_sum_fn).  The
-        batched outputs (_snapshots) take the array forms: test_drop_numerics compares the two."""
-        q0, v0, f0, f1, fe0, w2, total = self._at_constants()
-        Q, V, IQ = self.sol.row_lists(s)
-        diss, work = [], []
-        for i in range(len(Q)):
-            q, v, iq, a, b, f0i, f1i = Q[i], V[i], IQ[i], q0[i], v0[i], f0[i], f1[i]
-            # (_energy_terms' expressions; numpy's x**2 is x * x)
-            stored = 0.5 * (v * v - b * b) + 0.5 * w2[i] * (q * q - a * a)
-            diss.append(-stored + ((f0i + f1i * s) * q - f0i * a) - f1i * iq)
-            work.append(((fe0[i] + f1i * s) * q - fe0[i] * a) - f1i * iq)
-        return Q, V, total(diss), total(work)
-
-    def _at_constants(self) -> tuple:
-        """The segment's constants of :meth:`_at` (and of the compiled batch): the rows of q and q'
-        at its start, f0, f1, the external load's f0 and omega^2 (lists (m,)), and the sum."""
-        k = self._point_consts
-        if k is None:
-            ph = self.system.phases[self.contact]
-            q0, v0, _ = self.sol.row_lists(0.0)
-            fe0, w2 = (self.f0 - ph.f).tolist(), (ph.omega**2).tolist()
-            k = self._point_consts = (q0, v0, self.f0.tolist(), self.f1.tolist(), fe0, w2, _numpy_sum_fn())
-        return k
+        """(x, v, dissipation, external work) at ``s`` [s] after tau: the state (m,) and the books
+        over [tau, tau + s] [J], from the closed form's rows at [0, s] (the compiled batch's, else
+        the array forms') and the energy identity's terms (_energy_terms) summed over the modes."""
+        fast = self._batch()
+        if fast is not None:
+            Q, V, D, W = fast[0].rows(fast[1], self.sol, np.array([0.0, s]))
+            return Q[1], V[1], float(D[1]), float(W[1])
+        q, qd, iq = self._eval([0.0, s], integral=True)
+        diss, work = self._energy_terms(np.array([[s]]), q, qd, iq)
+        return q[1], qd[1], float(np.sum(diss[0])), float(np.sum(work[0]))
 
     def _segment_energy(self, s_end):
         """(dissipation, external work) over [tau, tau + s_end] from the exact modal energy identity
@@ -862,7 +750,7 @@ class ExactModalSolver(ImpactSolver):
         x, v, d, wk = self._at(s)
         self.dissipated += d
         self.external_work += wk
-        return np.array(x), np.array(v)
+        return x.copy(), v.copy()
 
     def _do_event(self, ev, s):
         status = self.contact
@@ -890,7 +778,7 @@ class ExactModalSolver(ImpactSolver):
         # one evaluation of the closed form for the state and the books (the rows of a closed-form
         # evaluation are independent, so this is bit-identical to _state_xv and _books)
         x, v, d, wk = self._at(self.t - self.tau)
-        return np.array(x), np.array(v), (self.dissipated + d, self.impact_loss, self.external_work + wk)
+        return x, v, (self.dissipated + d, self.impact_loss, self.external_work + wk)
 
     # ------------------------------------------------------------------ batched outputs
     def advance_through(self, times) -> tuple[list, bool, str]:
@@ -967,8 +855,9 @@ class ExactModalSolver(ImpactSolver):
             usable = scanner is not None and scanner.numpy_sums and self.sol.m <= 128
             ops = self.sol.batch_operands() if usable else None
             if ops is not None:
-                q0, v0, f0, f1, fe0, w2, _ = self._at_constants()
-                got = (scanner, scanner.batch(ops, np.array([q0, v0, f0, f1, fe0, w2]), self.sol.m))
+                ph = self.system.phases[self.contact]
+                en = np.array([self.f0, self.f1, self.f0 - ph.f, ph.omega**2])  # (_energy_terms')
+                got = (scanner, scanner.batch(ops, en, self.sol.m))
             self._batch_handle = got
         return got
 
@@ -976,8 +865,8 @@ class ExactModalSolver(ImpactSolver):
         """Snapshots at ``times`` [s] in the current segment (each as :meth:`snapshot` there)."""
         fast = self._batch()
         if fast is not None:  # the same rows and books compiled (bit for bit: ExactScan.rows)
-            Q, V, D, W = fast[0].rows(fast[1], self.sol, np.array([tk - self.tau for tk in times]))
-            D, W = D.tolist(), W.tolist()
+            Q, V, D, W = fast[0].rows(fast[1], self.sol, np.array([0.0] + [tk - self.tau for tk in times]))
+            Q, V, D, W = Q[1:], V[1:], D[1:].tolist(), W[1:].tolist()
         else:
             s = np.array([0.0] + [tk - self.tau for tk in times])
             q, qd, iq = self._eval(s, integral=True)
