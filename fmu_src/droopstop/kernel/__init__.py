@@ -168,7 +168,7 @@ _STATE = {"lib": None, "tried": False, "why": "", "loc": None, "loc_tried": Fals
 
 def reset() -> None:
     """Forget the loaded kernel (the next :func:`load` looks again; for tests)."""
-    _STATE.update(lib=None, tried=False, why="", loc=None, loc_tried=False, xscan=None)
+    _STATE.update(lib=None, tried=False, why="", loc=None, loc_tried=False, xscan=None, numpy_sums=None)
 
 
 def _open(path: Path):
@@ -911,7 +911,7 @@ class Locator:
         self._fns_addr = ctypes.addressof(self._fns_only)
         self.numpy_bits = self._reproduces_numpy(lib)
         self.einsum_order = self._sums_as_einsum(lib)
-        self.numpy_sums = self._sums_as_numpy(lib)
+        self.numpy_sums = _numpy_sums(lib)
         self._fns_only.einsum_order = int(self.einsum_order)
         self._switch = lib.ds_switch
         self._single = lib.ds_single
@@ -1355,6 +1355,15 @@ def _stored(a) -> tuple:
     return (a, 1) if fortran else (_c(a), 0)
 
 
+def _numpy_sums(lib) -> bool:
+    """:meth:`Locator._sums_as_numpy` of the loaded kernel, checked once per process (the Locator
+    and the ExactScan both ask)."""
+    got = _STATE.get("numpy_sums")
+    if got is None:
+        got = _STATE["numpy_sums"] = Locator._sums_as_numpy(lib)
+    return got
+
+
 def locator():
     """The process's :class:`Locator`, or None (the reference locates events): None with
     ``DROOPSTOP_KERNEL=reference``, without the compiled kernel, or when scipy does not export
@@ -1391,7 +1400,7 @@ class ExactScan:
         self._call = lib.ds_exact_scan
         self._rows = lib.ds_modal_rows
         #: the kernel's numpy_sum is ndarray.sum here (the batch's books; else the reference's batch)
-        self.numpy_sums = Locator._sums_as_numpy(lib)
+        self.numpy_sums = _numpy_sums(lib)
         self._last_terms = None  # (terms, what _packed made of them)
         self.windows = 0  #: windows scanned here
         self.uncertain = 0  #: of them, windows left to the reference (a decision not certain)
