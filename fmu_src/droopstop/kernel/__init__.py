@@ -1390,10 +1390,11 @@ class _XScan(ctypes.Structure):
 
 
 class ExactScan:
-    """The exact method's event-search window compiled (ds_exact_scan): the reference's decisions
-    for a window of samples (ExactModalSolver._scan at depth 0: the crossed and the suspicious
-    intervals, in order), each certified against the reference's last bits, or None where one is
-    not (step.c's comment: the solver then scans that window with the reference).  Stateless
+    """The exact method compiled: its event-search windows (ds_exact_scan, :meth:`scan`: the
+    reference's decisions for a window of samples, ExactModalSolver._scan's crossed and suspicious
+    intervals in order, each certified against the reference's last bits, or None where one is
+    not: the solver then scans that window with the reference), and its rows and energy books
+    (ds_modal_rows, :meth:`rows`: the reference's arithmetic to the bit).  Stateless
     apart from its counters and the last terms' packing: one per process, used by every thread."""
 
     def __init__(self, lib):
