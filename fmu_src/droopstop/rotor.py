@@ -56,6 +56,9 @@ from .dynamics import Config
 from .kernel import RECORD
 from .threads import single
 
+#: intervals whose inputs RotorRun.history evaluates ahead (see there)
+AHEAD = 64
+
 # where a history row's outputs are in the compiled step's record
 _HA, _TD, _TV, _HR, _ME = (
     RECORD[k] for k in ("hinge_angle", "tip_deflection", "tip_velocity", "hinge_rate", "mechanical")
@@ -202,28 +205,66 @@ class RotorRun:
         self.psi += float(inp.omega) * (solver.t - t0)
         return True, ""
 
-    def history(self, t_end: float, dt: float, inputs) -> RotorHistory:
+    def history(self, t_end: float, dt: float, inputs, ahead: int = AHEAD) -> RotorHistory:
         """Run to ``t_end`` [s] in intervals of ``dt`` [s] with ``inputs(t) -> RotorInputs`` evaluated at
         each interval's start; a failure ends the run (the history up to it is kept).  BLAS runs on one
-        thread throughout (droopstop.threads.single), the calls of ``inputs`` included."""
+        thread throughout (droopstop.threads.single), the calls of ``inputs`` included.
+
+        ``inputs`` is a function of t: it is called once per interval, in order, but up to ``ahead``
+        intervals before the interval is taken, so that the compiled step takes the intervals between
+        two rotor-speed levels in one call (KernelStep.advance_table).  An inputs function that reads the run's
+        own state (a controller) needs ``ahead=1``: each call then comes just before its interval.  An
+        exception of ``inputs`` is raised when its interval is reached, after the intervals before it."""
         if not (math.isfinite(dt) and dt > 0 and math.isfinite(t_end)):
             raise ValueError(f"need a finite t_end and dt > 0, got t_end = {t_end!r} s, dt = {dt!r} s")
+        if type(ahead) is not int or ahead < 1:
+            raise ValueError(f"ahead must be an integer >= 1 (intervals), got {ahead!r}")
         solver, system = self.unit.solver, self.unit.system
         t0 = solver.t
         n = int(math.ceil((t_end - t0) / dt * (1 - 1e-12)))
+        blocks = []  # the rows' arrays: the compiled runs' (k, 12), the single intervals' lists
         rows = [self._row()]
         append = rows.append
         status, message = "finished", ""
-        step = self.kernel.step if self.kernel is not None else None
+        kernel = self.kernel
+        step = kernel.step if kernel is not None else None
+        run = kernel.advance_table if kernel is not None and ahead > 1 else None
+        # the inputs evaluated ahead: of intervals k0 ... k0 + len(chunk) - 1, the next one chunk[pos]
+        chunk, pos, failure, table, good = [], 0, None, None, 0
         # one BLAS thread for the whole run, as for each of its steps (droopstop.threads): opened
         # once here, the steps' own single() cost nothing
         with single():
-            for k in range(n):
-                t = t0 + k * dt
+            k = 0
+            while k < n:
+                if pos == len(chunk):
+                    if failure is not None:
+                        raise failure
+                    chunk, pos = [], 0
+                    try:
+                        for j in range(k, min(n, k + ahead)):
+                            chunk.append(inputs(t0 + j * dt))
+                    except Exception as exc:  # noqa: BLE001 - raised when its interval comes
+                        if not chunk:
+                            raise
+                        failure = exc
+                    table, good = kernel.table(chunk) if run is not None else (None, 0)
+                if pos < good:
+                    got = run(t0, dt, t_end, k, table, pos, good - pos)
+                    if got is not None:
+                        if rows:
+                            blocks.append(np.array(rows, dtype=float))
+                            rows = []
+                            append = rows.append
+                        blocks.append(got)
+                        k += len(got)
+                        pos += len(got)
+                        continue
+                inp = chunk[pos]
+                pos += 1
                 t_next = t0 + (k + 1) * dt
                 if t_next > t_end:  # (min(t_next, t_end) without a builtin call, 0.2 us a step)
                     t_next = t_end
-                inp = inputs(t)
+                k += 1
                 if step is not None and step(t_next, inp):  # (advance's compiled step, without its call)
                     append(self._row())
                     continue
@@ -233,7 +274,9 @@ class RotorRun:
                     break
                 append(self._row())
         # (one conversion of the rows, then its columns; the status column as integers)
-        table = np.array(rows, dtype=float).T.copy()
+        if rows:
+            blocks.append(np.array(rows, dtype=float))
+        table = np.vstack(blocks).T.copy() if len(blocks) > 1 else blocks[0].T.copy()
         cols = dict(zip(RotorHistory.COLUMNS, table))
         cols["status"] = table[RotorHistory.COLUMNS.index("status")].astype(int)
         return RotorHistory(cols, list(solver.events), status, message, system.model.blade.length)

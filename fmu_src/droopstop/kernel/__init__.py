@@ -75,7 +75,7 @@ __all__ = [
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 12
+VERSION = 13
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike;
 #: loops unrolled (the short products of a step: ds_step 13.6 -> 12.6 ms in an engagement, the
 #: same operations in the same order, so the same numbers)
@@ -180,6 +180,8 @@ def _open(path: Path):
     lib.ds_step.argtypes = [ctypes.c_void_p] * 9 + [ctypes.c_int]
     lib.ds_step_ctx.restype = ctypes.c_int
     lib.ds_step_ctx.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+    lib.ds_run.restype = ctypes.c_int
+    lib.ds_run.argtypes = [ctypes.c_void_p] * 8
     lib.ds_cos_sin.restype = None
     lib.ds_cos_sin.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p]
     lib.ds_operator.restype = ctypes.c_int
@@ -316,6 +318,22 @@ class _Ctx(ctypes.Structure):
     _fields_ = [("u", ctypes.c_double * 9), ("vz", _D), ("out", _D), ("books", _D), ("work", _D)]
 
 
+class _Run(ctypes.Structure):
+    """ds_run's operands and running state (step.c): the intervals of one KernelStep.advance_table."""
+
+    _fields_ = (
+        [(k, ctypes.c_int) for k in ("n_in", "width", "has_aero", "work_limit")]
+        + [("k0", ctypes.c_longlong)]
+        + [(k, ctypes.c_double) for k in ("t0", "dt", "t_end", "lo", "hi", "nominal", "q", "omega_level")]
+        + [(k, ctypes.c_double) for k in ("status", "dt_solver", "h", "t", "psi", "diss", "loss", "work")]
+        + [("n_steps", ctypes.c_longlong), ("taken", ctypes.c_int), ("last", ctypes.c_int)]
+    )
+
+
+#: the columns of one interval's row that ds_run writes (RotorHistory.COLUMNS, in their order)
+RUN_COLUMNS = 12
+
+
 class _Declined(Exception):
     """The kernel's steps in the rest of an interval failed (KernelStep._rest rolls it back)."""
 
@@ -358,6 +376,7 @@ class KernelStep:
         self.n_steps = 0  # communication steps taken by the kernel
         self.n_reference = 0  # steps the kernel declined (the reference path took them)
         self.n_events = 0  # of the steps taken, those with a possible event inside (see _rest)
+        self.n_table = 0  # of the steps taken, those taken by advance_table (RotorRun.history's runs)
         self._last_plan = (None, 0.0, False, 0, None)  # (phase, h, has_load, m or 0, plan)
         self._work, self._work_len = None, 0  # ds_step's scratch, this unit's own (in the context)
         from ..solvers import newmark  # (newmark imports this module)
@@ -367,6 +386,8 @@ class KernelStep:
         self._block_steps, self._fast_steps = newmark.BLOCK, newmark.FAST_STEPS
         self._z_out = None
         self._z_addr = 0
+        self._run_args = _Run()  # (advance_table's, reused)
+        self._run_ref = ctypes.addressof(self._run_args)
         self._slab, self._slab_addr, self._slab_used, self._slab_len = None, 0, 0, 0
 
     @classmethod
@@ -618,6 +639,129 @@ class KernelStep:
             if not done:
                 solver.rollback(cp)  # (keeps event_expected: not part of the state)
         return done
+
+    def advance_table(self, t0: float, dt: float, t_end: float, k0: int, table: np.ndarray, row0: int, count: int):
+        """The intervals k0, k0 + 1, ... of RotorRun.history (from t0 [s] in steps of dt [s] to
+        t_end [s]) with the inputs of rows row0, row0 + 1, ... (at most ``count``) of ``table``
+        (:meth:`table`'s) in one compiled call (ds_run), for as long as each is an event-free step
+        that :meth:`step` would take on the plan of the last one.  Returns their rows (k,
+        RUN_COLUMNS), RotorRun._row's, bit for bit (None: none taken, nothing changed); the interval
+        after them is the caller's to take."""
+        solver = self.solver
+        if (
+            solver.z is not self._z_out  # (the state of the last kernel step: its plan is the last)
+            or solver.status_flag != RUNNING
+            or solver._work_end is not None
+            or solver.loads.active
+        ):
+            return None
+        ph = self.system.phases[solver.contact]
+        last = self._last_plan
+        config = self.system.config
+        if last[0] is not ph or last[3] or last[1] != solver._h_last or config.omega == 0:
+            return None  # (another phase's plan, or a parked rotor's stacked one)
+        has_load = last[2]
+        if not has_load and solver.f_held is not None:
+            return None
+        width = 6 + self._ns
+        n_in = count
+        run = self.run
+        band = self._band
+        if band[0] is not config or band[1] is not run.schedule:
+            band = self._band = _stop_band(config, run.schedule)
+        r = self._run_args
+        r.n_in, r.width, r.has_aero = n_in, width, int(self._has_aero)
+        r.work_limit = -1 if solver.work_limit is None else min(int(solver.work_limit), 2**31 - 1)
+        r.k0, r.t0, r.dt, r.t_end = k0, t0, dt, t_end
+        r.lo, r.hi, r.nominal = band[2], band[3], run.nominal_speed
+        r.q, r.omega_level, r.status = run.resolution * run.nominal_speed, config.omega, float(solver.contact)
+        r.dt_solver, r.h, r.t, r.psi = solver.dt, last[1], solver.t, run.psi
+        r.diss, r.loss, r.work, r.n_steps = solver.dissipated, solver.impact_loss, solver.external_work, solver.n_steps
+        rows = np.empty((n_in, RUN_COLUMNS))
+        p_addr, _keep, need, size = last[4]
+        stride = size + self._N
+        at = self._slab_used
+        if at + 2 * stride > self._slab_len:
+            at, zbuf = self._new_state(2 * stride)
+        else:
+            zbuf = self._slab_addr + 8 * at
+        vz = ctypes.addressof(self._vz)
+        inputs = _addr(table) + 8 * row0 * width
+        taken = self.lib.ds_run(p_addr, self._z_addr, zbuf, self._ctx_addr, vz, inputs, _addr(rows), self._run_ref)
+        self._vz_scalar = None  # (the airwake buffer holds the last interval's values now)
+        if taken <= 0:
+            return None
+        # the last state (and its held load) is the solver's, as _commit makes it
+        z_at = at + r.last * stride
+        slab = self._slab
+        self._slab_used = at + 2 * stride
+        solver.z = slab[z_at : z_at + size]
+        self._z_addr = self._slab_addr + 8 * z_at
+        self._z_out = solver.z
+        solver.dissipated, solver.n_steps, solver.t = r.diss, r.n_steps, r.t
+        if has_load:
+            solver.external_work = r.work
+            solver.f_held = slab[z_at + size : z_at + stride]
+            if solver._held_gen:
+                solver._held_gen = {}
+        run.psi = r.psi
+        self.n_steps += taken
+        self.n_table += taken
+        return rows[:taken]
+
+    def table(self, inputs: list):
+        """The inputs (RotorInputs, one per interval) as :meth:`advance_table`'s table: (k, 6 + ns)
+        (Omega, pitch, wind, the airwake at the ns stations), up to the first that :meth:`step` would
+        not take as it is (its interval is then the caller's, and so is every one after it).  Each
+        value is the C double :meth:`step` would pass.  Returns (table, k)."""
+        ns = self._ns
+        flat = []
+        extend = flat.extend
+        k = 0
+        for inp in inputs:
+            try:
+                pitch, wind = inp.pitch, inp.wind
+                row = [float(inp.omega), pitch[0], pitch[1], pitch[2], wind[0], wind[1]]
+                if ns:
+                    vz = inp.vz
+                    if type(vz) is float:
+                        row += [vz] * ns
+                    elif type(vz) is list and len(vz) == ns:
+                        row += vz
+                    else:
+                        vz = np.asarray(vz, float)
+                        if vz.shape == ():
+                            row += [float(vz)] * ns
+                        elif vz.shape == (ns,):
+                            row += vz.tolist()
+                        else:
+                            break
+            except (TypeError, IndexError, ValueError, AttributeError, OverflowError):
+                break
+            extend(row)
+            k += 1
+        try:
+            table = np.array(flat)
+        except (TypeError, ValueError, OverflowError):
+            table = None
+        if table is not None and table.dtype == np.float64:
+            # (every value a number that converts as ctypes converts it for step(): floats, ints,
+            # numpy's reals, bools)
+            return table.reshape(k, 6 + ns), k
+        return self._strict_table(flat, k, 6 + ns)
+
+    @staticmethod
+    def _strict_table(flat: list, k: int, width: int):
+        """:meth:`table` where a value is not plainly a number (a string, which numpy would parse, an
+        object with __float__): each converted by ctypes as step() converts it, up to the first row
+        that it refuses."""
+        out = []
+        for i in range(k):
+            try:
+                out.append([ctypes.c_double(x).value for x in flat[i * width : (i + 1) * width]])
+            except (TypeError, ValueError, OverflowError):
+                break
+        return np.array(out, dtype=float).reshape(len(out), width), len(out)
 
     def _new_level(self, config) -> None:
         """ImpactSolver.set_config for a new rotor-speed level with the same stops, as the kernel's

@@ -33,7 +33,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 12
+#define DS_KERNEL_VERSION 13
 
 typedef struct {
     /* sizes */
@@ -425,6 +425,96 @@ int ds_step_ctx(const ds_plan *p, const double *z0, double *z1, const ds_ctx *c,
     in[6] = u[3] + u[4] * cps + u[5] * sps;
     in[7] = u[8];
     return ds_step(p, z0, in, c->vz, z1, z1 + 3 * p->n, c->out, c->books, c->work, m);
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * Many communication steps in one call: droopstop.rotor.RotorRun.history's loop over the
+ * intervals [t0 + k dt, min(t0 + (k + 1) dt, t_end)] with the inputs evaluated ahead (a table), for
+ * as long as each interval is the one KernelStep.step would take with the plan of the last step:
+ * the stops kept (the ratio Omega / Omega_N strictly inside the band where the schedule keeps
+ * them), the same rotor-speed level (Omega_q), the same held-load kind, n0 = ceil((t1 - t) / dt_s
+ * (1 - 1e-12)) > 1 internal steps (within the work limit) of the plan's size h, and all n0 of them
+ * event-free (ds_step_ctx returned n0).  The first interval that is not stops the loop before it
+ * changes anything, and Python takes it (KernelStep.step, else the reference).  The arithmetic of
+ * every check, of the state's time, the azimuth psi += Omega (t1 - t) and the books is the
+ * Python's, in its order, so a row is the one RotorRun._row records after KernelStep.step.
+ *
+ * The input table: per interval Omega, theta_0, theta_1c, theta_1s, V_x, V_y, then ns airwake
+ * velocities.  Rows (12 per interval): RotorHistory.COLUMNS (t, hinge angle, tip deflection, tip
+ * velocity, hinge rate, status, psi, Omega_q, mechanical energy, dissipated, impact loss, external
+ * work).  The states go alternately to the two halves of zbuf (2 (3n + N) doubles: the state and
+ * the held load after it), r->last says which half holds the last.
+ * --------------------------------------------------------------------------------------------- */
+typedef struct {
+    int n_in, width, has_aero, work_limit; /* work_limit < 0: none */
+    long long k0;                           /* the first row's interval index in the run */
+    double t0, dt, t_end;                   /* the run's start, interval and end [s] */
+    double lo, hi, nominal, q, omega_level, status; /* stop band (of Omega / Omega_N), Omega_N, quantum */
+    double dt_solver, h;                    /* the solver's dt, the plan's (= the last step's) step */
+    double t, psi, diss, loss, work;        /* in and out: the run's state */
+    long long n_steps;                      /* in and out: the solver's internal steps */
+    int taken, last;                        /* out: intervals taken, the half holding the last state */
+} ds_run_t;
+
+int ds_run(const ds_plan *p, const double *z0, double *zbuf, ds_ctx *c, double *vz, const double *in,
+           double *rows, ds_run_t *r)
+{
+    const int stride = 3 * p->n + p->N, ns = r->width - 6;
+    const double *zc = z0;
+    int half = 0;
+    r->taken = 0;
+    for (int j = 0; j < r->n_in; j++) {
+        const double *u = in + (long)j * r->width;
+        const double omega = u[0], ratio = omega / r->nominal;
+        if (!(r->lo < ratio && ratio < r->hi)) break; /* the schedule may change the stops */
+        const double omega_q = r->q == 0 ? omega : nearbyint(omega / r->q) * r->q; /* round(): half to even */
+        if (!(omega_q == r->omega_level)) break;                                    /* a new level */
+        const double rest = omega * omega - omega_q * omega_q;
+        if ((r->has_aero || rest != 0) != p->has_load) break;
+        double t1 = r->t0 + (double)(r->k0 + j + 1) * r->dt;
+        if (t1 > r->t_end) t1 = r->t_end;
+        const double ts = r->t;
+        if (!(t1 > ts)) break;
+        const double n0d = ceil((t1 - ts) / r->dt_solver * (1.0 - 1e-12));
+        if (!(n0d > 1) || n0d > 1e9 || (r->work_limit >= 0 && n0d > r->work_limit)) break;
+        const int n0 = (int)n0d;
+        double h = (t1 - ts) / n0;
+        const double prev = r->h;
+        if (fabs(h - prev) <= 1e-9 * h) h = prev;
+        if (h != prev) break; /* another plan */
+        c->u[0] = omega;
+        c->u[1] = rest;
+        c->u[2] = r->psi;
+        for (int i = 1; i < 6; i++) c->u[2 + i] = u[i];
+        c->u[8] = 0.0;
+        for (int i = 0; i < ns; i++) vz[i] = u[6 + i];
+        double *zn = zbuf + (long)half * stride;
+        if (ds_step_ctx(p, zc, zn, c, n0) != n0) break; /* a possible event (or a failure): Python's */
+        r->diss += c->books[0];
+        r->n_steps += n0;
+        if (p->has_load) r->work += c->books[1];
+        r->t = t1;
+        r->psi += omega * (t1 - ts);
+        double *row = rows + 12L * j;
+        const double *o = c->out;
+        row[0] = t1;
+        row[1] = o[0];
+        row[2] = o[1];
+        row[3] = o[2];
+        row[4] = o[3];
+        row[5] = r->status;
+        row[6] = r->psi;
+        row[7] = r->omega_level;
+        row[8] = o[5];
+        row[9] = r->diss;
+        row[10] = r->loss;
+        row[11] = r->work;
+        zc = zn;
+        r->last = half;
+        half ^= 1;
+        r->taken = j + 1;
+    }
+    return r->taken;
 }
 
 /* cos and sin of each of n angles (a test that they are Python's math.cos and math.sin) */
