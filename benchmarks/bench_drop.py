@@ -12,12 +12,11 @@ outside the timing (the same for every method).  ``--write`` appends the table t
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 import time
 
-from _results import append_results
+from _results import append_results, machine
 
 from droopstop import BladeModel
 from droopstop.drop import simulate_drop
@@ -73,8 +72,7 @@ def main(argv=None) -> int:
 
     t_phys = rows["physical"][0]
     lines = [
-        f"## bench_drop ({time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
-        f"Python {sys.version.split()[0]})",
+        f"## bench_drop ({time.strftime('%Y-%m-%d')}, {machine()}, Python {sys.version.split()[0]})",
         "",
         "1 s drop from 9.7 deg, model_blade, 24 elements, measured modal damping, output every 1 ms. "
         f"Medians of {args.repeats} runs ({phys_rep} for thesis-rule physical space).",

@@ -15,7 +15,6 @@ rows.  The thesis-rule physical case is bench_drop's.
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 import time
@@ -23,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "fmu_src"))
 
-from _results import report  # noqa: E402
+from _results import machine, report  # noqa: E402
 
 from droopstop import BladeModel  # noqa: E402
 from droopstop.drop import simulate_drop  # noqa: E402
@@ -116,7 +115,7 @@ def main(argv=None) -> int:
             walls[(method, modes)].append(w)
             results[(method, modes)] = r
     lines = [
-        f"## bench_drop_targets ({time.strftime('%Y-%m-%d')}, {platform.machine()}, median (best) of {args.repeats})",
+        f"## bench_drop_targets ({time.strftime('%Y-%m-%d')}, {machine()}, median (best) of {args.repeats})",
         "",
         "The library's 1 s drop from 9.7 deg (model_blade, measured modal damping, outputs every 1 ms), "
         "the cases alternating within each repeat.  'single steps': the internal steps taken one by one "

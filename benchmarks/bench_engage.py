@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -40,7 +39,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _results import report  # noqa: E402
+from _results import machine, report  # noqa: E402
 
 import droopstop.shared as shared  # noqa: E402
 from droopstop.build import build_unit  # noqa: E402
@@ -231,7 +230,7 @@ def main(argv=None) -> int:
             contacts = sum(1 for e in h.events if e.kind == "contact")
             rows.append((method, med, best, contacts, float(h["tip_deflection"].min())))
     lines = [
-        f"## bench_engage ({time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
+        f"## bench_engage ({time.strftime('%Y-%m-%d')}, {machine()}, "
         f"median (best) of {args.repeats}, load average {os.getloadavg()[0]:.2f} at the start)",
         "",
         f"15 s H-46 engagement of one blade: 0 -> 30 %NR ({0.30 * NR:.2f} rad/s), 40 kt headwind, 3 deg collective, "

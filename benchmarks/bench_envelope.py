@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import tempfile
@@ -27,7 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _results import append_results  # noqa: E402
+from _results import append_results, machine  # noqa: E402
 
 from harness.envelope import Envelope, load_envelope, sweep  # noqa: E402
 from harness.fmu_run import install_exit_fix  # noqa: E402
@@ -123,7 +122,7 @@ def main(argv=None) -> int:
     ]
     text = "\n".join(
         [
-            f"## bench_envelope ({time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()})",
+            f"## bench_envelope ({time.strftime('%Y-%m-%d')}, {machine()})",
             "",
             f"{n} full engagements (h46_engage_deck: 15 s, 3 blades, 5 ms steps; {len(SPEEDS)} speeds x "
             f"{len(AZIMUTHS)} azimuths) on an embedded LocalCluster, cluster start-up included; "

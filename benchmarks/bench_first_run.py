@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -26,7 +25,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _results import report  # noqa: E402
+from _results import machine, report  # noqa: E402
 
 FMU_RUN = (
     "import time; t = time.perf_counter(); from fmpy import simulate_fmu; "
@@ -68,7 +67,7 @@ def main(argv=None) -> int:
             times["library, cached"].append(_time(LIBRARY_RUN, {"DROOPSTOP_CACHE": str(cache)}))
     med = {k: statistics.median(v) for k, v in times.items()}
     lines = [
-        f"## bench_first_run ({time.strftime('%Y-%m-%d')}, {platform.machine()}, median (best) of {args.repeats}, "
+        f"## bench_first_run ({time.strftime('%Y-%m-%d')}, {machine()}, median (best) of {args.repeats}, "
         f"load average {os.getloadavg()[0]:.2f})",
         "",
         "A new interpreter's first run: FMPy simulate_fmu of one 1 ms step of the built FMU (import, extract, "

@@ -21,7 +21,6 @@ Measured side by side, alternating within each repeat so that machine load affec
 from __future__ import annotations
 
 import argparse
-import platform
 import statistics
 import sys
 import tempfile
@@ -31,7 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _results import append_results  # noqa: E402
+from _results import append_results, machine  # noqa: E402
 
 from droopstop.cosim import BladeCoSim  # noqa: E402
 from droopstop.drop import simulate_drop  # noqa: E402
@@ -134,7 +133,7 @@ def main(argv=None) -> int:
             flush=True,
         )
     lines = [
-        f"## bench_fmu ({time.strftime('%Y-%m-%d')}, {platform.machine()}, Python {sys.version.split()[0]})",
+        f"## bench_fmu ({time.strftime('%Y-%m-%d')}, {machine()}, Python {sys.version.split()[0]})",
         "",
         "1 s drop from 2.6 deg, model_blade defaults, 1 ms communication / output step; medians of "
         f"{args.repeats} alternating runs.  Target: FMU / library <= {TARGET}.",

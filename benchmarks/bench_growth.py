@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import statistics
 import sys
 import time
@@ -23,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).parent))
 
-from _results import report  # noqa: E402
+from _results import machine, report  # noqa: E402
 from bench_engage import DT, PITCH, T_END, WIND, params, speed, with_kernel  # noqa: E402
 
 import droopstop.shared as shared  # noqa: E402
@@ -57,7 +56,7 @@ def main(argv=None) -> int:
                 times[g][on].append(case(*g))
     with_kernel(True)
     lines = [
-        f"## bench_growth ({time.strftime('%Y-%m-%d')}, {platform.machine()}, medians of {args.repeats}, load "
+        f"## bench_growth ({time.strftime('%Y-%m-%d')}, {machine()}, medians of {args.repeats}, load "
         f"average {os.getloadavg()[0]:.2f})",
         "",
         "One blade's 15 s H-46 engagement through BladeCoSim (swap_on, 5 ms steps, every output read), as the "

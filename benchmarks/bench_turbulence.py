@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import platform
 import statistics
 import sys
 import time
@@ -23,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from _results import report  # noqa: E402
+from _results import machine, report  # noqa: E402
 
 from harness.envelope import run_case  # noqa: E402
 from harness.scenario import load_scenario  # noqa: E402
@@ -50,7 +49,7 @@ def main(argv=None) -> int:
     med = {k: statistics.median(v) for k, v in times.items()}
     eng = med["engagement (3 blades, 15 s)"]
     lines = [
-        f"## bench_turbulence ({time.strftime('%Y-%m-%d')}, {platform.machine()}, median (best) of {args.repeats}, "
+        f"## bench_turbulence ({time.strftime('%Y-%m-%d')}, {machine()}, median (best) of {args.repeats}, "
         f"load average {os.getloadavg()[0]:.2f})",
         "",
         "A turbulence realisation (harness.turbulence, the airwake term's grid) against one envelope case of "
