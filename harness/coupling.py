@@ -97,13 +97,10 @@ class _FMUInstance:
         except self._error as exc:
             raise InstanceFailed(f"({exc}): {self.c._reason()}") from None
 
-    def read(self) -> dict:
+    def read(self) -> tuple:
+        """The outputs, in the coupling's row order (Coupling.row_names)."""
         c, s = self.c, self.slave
-        out = {}
-        out.update(zip(c.out[float], s.getReal(c.out_vr[float])))
-        out.update(zip(c.out[int], s.getInteger(c.out_vr[int])))
-        out.update(zip(c.out[bool], s.getBoolean(c.out_vr[bool])))
-        return out
+        return (*s.getReal(c.out_vr[float]), *s.getInteger(c.out_vr[int]), *s.getBoolean(c.out_vr[bool]))
 
     def close(self, terminate: bool) -> None:
         s, self.slave = self.slave, None
@@ -142,9 +139,9 @@ class _CoreInstance:
             self.c.log.append((self.name, 3, "logStatusDiscard", msg))
             raise InstanceFailed(f"(do_step): {msg}")
 
-    def read(self) -> dict:
-        o = self.core.outputs
-        return {name: o[name] for name in self.c.out_names}
+    def read(self) -> tuple:
+        """The outputs, in the coupling's row order (Coupling.row_names)."""
+        return tuple(map(self.core.outputs.__getitem__, self.c.row_names))
 
     def close(self, terminate: bool) -> None:
         pass
@@ -162,6 +159,9 @@ class Coupling:
         self.input_names = [i.name for i in INPUTS]
         self.out = {kind: [o.name for o in OUTPUTS if o.kind is kind] for kind in (float, int, bool)}
         self.out_names = [o.name for o in OUTPUTS]
+        #: the order of an instance's row of outputs (its read()): the Reals, Integers, Booleans
+        self.row_names = self.out[float] + self.out[int] + self.out[bool]
+        self._psi_at = self.row_names.index("rotor.azimuth")
         self.log: list = []
         self._callbacks = []
         self.fmu = None if fmu is None else str(fmu)
@@ -228,6 +228,7 @@ class Coupling:
                 rows[b.name].append(inst.read())
 
         k_done = -1
+        psi_at = self._psi_at
         if not failed:
             vz_now = {}
             try:
@@ -241,7 +242,7 @@ class Coupling:
                     omega = rpm(t)
                     for b, inst in zip(blades, instances):
                         r = radii[b.name]
-                        psi = rows[b.name][-1]["rotor.azimuth"]
+                        psi = rows[b.name][-1][psi_at]
                         vz = airwake.vertical(t, r, psi, b.hub, radius) if len(r) else np.zeros(0)
                         vz_now[b.name] = vz
                         u = np.zeros(len(self.input_names))
@@ -273,8 +274,9 @@ class Coupling:
             dtype = [("time", float)] + [(o.name, float if o.kind is float else np.int32) for o in OUTPUTS]
             arr = np.zeros(len(rows[b.name]), dtype=dtype)
             arr["time"] = t_rows[: len(rows[b.name])]
-            for o in OUTPUTS:
-                arr[o.name] = [row[o.name] for row in rows[b.name]]
+            if rows[b.name]:  # (the rows' columns in one transposition)
+                for name, col in zip(self.row_names, zip(*rows[b.name])):
+                    arr[name] = col
             arrays[b.name] = arr
         status = "failed" if failed or k_done < n else "finished"
         if status == "failed" and not message:

@@ -330,6 +330,10 @@ class AirwakeTerm:
             ) from None
 
 
+#: the airwake terms :meth:`Airwake.vertical` sums in Python floats (the others in numpy)
+_FLOAT_KINDS = frozenset({"uniform", "gust", "half_disk", "gradient"})
+
+
 @dataclass
 class Airwake:
     """Wind over the deck and the sum of its airwake terms."""
@@ -358,6 +362,53 @@ class Airwake:
         r = np.asarray(r, float)
         if not self.terms or self.speed == 0:
             return np.zeros_like(r)
+        if r.ndim == 1 and all(term.kind in _FLOAT_KINDS for term in self.terms):
+            return self._vertical_floats(t, r, psi, hub, radius)
+        return self._vertical_arrays(t, r, psi, hub, radius)
+
+    def _vertical_floats(self, t: float, r: np.ndarray, psi: float, hub, radius: float) -> np.ndarray:
+        """:meth:`vertical` of the uniform, gust, half-disk and gradient terms in Python floats, the
+        same IEEE operations as :meth:`_vertical_arrays` in the same order, station by station (this
+        runs for every blade and step, and numpy's calls on a blade's 15 stations cost more than the
+        arithmetic; tests/test_harness.py compares the two bit for bit)."""
+        rl = r.tolist()
+        acc, rows = 0.0, None  # the sum so far: one number for every station, then one per station
+        c = s = d0 = d1 = None
+        for term in self.terms:
+            k = term.kind
+            if k == "uniform":
+                add = term.ratio
+            elif k == "gust":
+                if not term.t0 <= t <= term.t0 + term.duration:
+                    continue
+                add = term.ratio * 0.5 * (1 - math.cos(2 * math.pi * (t - term.t0) / term.duration))
+            else:
+                if c is None:  # (AirwakeTerm.ratio_at's along = px d0 + py d1, px = r cos psi, py = r sin psi)
+                    c, s = math.cos(psi), math.sin(psi)
+                    chi = math.radians(self.azimuth_deg)
+                    d0, d1 = math.cos(chi), -math.sin(chi)  # (self.direction)
+                ratio = term.ratio
+                if k == "half_disk":  # the sum so far plus the term's value (ratio, or 0 where along >= 0)
+                    if rows is None:
+                        hi, lo = acc + ratio, acc + 0.0
+                        rows = [hi if ri * c * d0 + ri * s * d1 < 0 else lo for ri in rl]
+                    else:
+                        rows = [x + (ratio if ri * c * d0 + ri * s * d1 < 0 else 0.0) for x, ri in zip(rows, rl)]
+                else:  # gradient: ratio ((hub . d) + along) / radius, hub . d numpy's own dot
+                    hd = float(np.asarray(hub, float) @ self.direction)
+                    vals = [ratio * (hd + (ri * c * d0 + ri * s * d1)) / radius for ri in rl]
+                    rows = [acc + v for v in vals] if rows is None else [x + v for x, v in zip(rows, vals)]
+                continue
+            if rows is None:
+                acc = acc + add
+            else:
+                rows = [x + add for x in rows]
+        if rows is None:
+            return np.full_like(r, self.speed * acc)
+        return self.speed * np.array(rows, dtype=float)
+
+    def _vertical_arrays(self, t: float, r: np.ndarray, psi: float, hub, radius: float) -> np.ndarray:
+        """:meth:`vertical` of any terms, in numpy (the reference of :meth:`_vertical_floats`)."""
         # the terms summed in their order, 0 + term_1 + term_2 + ...; the uniform and gust terms as
         # scalars (the same IEEE sums as over arrays of them: this runs for every blade and step)
         out, where, d = 0.0, None, None

@@ -70,6 +70,39 @@ def test_wind_components_and_airwake_terms(tmp_path):
         table.vertical(0.0, np.array([5.0]), 0.0)
 
 
+def test_the_airwake_in_python_floats_is_the_numpy_sum_to_the_bit():
+    """Airwake.vertical sums the uniform, gust, half-disk and gradient terms in Python floats
+    (_vertical_floats); its numpy form (_vertical_arrays, which also takes tables and turbulence)
+    gives the same bits, for every order and mix of those terms, at random times, azimuths, hubs
+    and stations, integer ratios included; a term of another kind takes the numpy form."""
+    rng = np.random.default_rng(7)
+    kinds = ["uniform", "gust", "half_disk", "gradient"]
+    n_float = 0
+    for trial in range(400):
+        terms = []
+        for _ in range(int(rng.integers(1, 5))):
+            kind = kinds[int(rng.integers(len(kinds)))]
+            ratio = float(rng.normal(0, 0.3)) if trial % 7 else int(rng.integers(-2, 3))
+            terms.append(AirwakeTerm(kind, ratio, t0=float(rng.uniform(0, 5)), duration=float(rng.uniform(0.5, 4))))
+        wake = Airwake(float(rng.uniform(0.1, 30)), float(rng.uniform(-360, 360)), terms)
+        r = np.sort(rng.uniform(0.5, 8.0, int(rng.integers(1, 20))))
+        hub = (float(rng.normal(0, 10)), float(rng.normal(0, 10)))
+        for _ in range(5):
+            t, psi = float(rng.uniform(0, 8)), float(rng.uniform(-10, 30))
+            if trial % 11 == 0:  # an azimuth on the half-disk's edge, where along is at the round-off of 0
+                psi = math.radians(90.0 - wake.azimuth_deg)
+            got = wake.vertical(t, r, psi, hub, 4.5)
+            want = wake._vertical_arrays(t, r, psi, hub, 4.5)
+            assert got.dtype == want.dtype and got.shape == want.shape
+            assert got.tobytes() == want.tobytes(), (terms, t, psi)
+            n_float += 1
+    assert n_float == 2000
+    # a term of another kind: the numpy form, whole
+    mixed = Airwake(10.0, 30.0, [AirwakeTerm("uniform", -0.1), AirwakeTerm("turbulence", 0.0)])
+    r = np.array([1.0, 2.0])
+    assert mixed.vertical(1.0, r, 0.3).tobytes() == mixed._vertical_arrays(1.0, r, 0.3, (0.0, 0.0), 1.0).tobytes()
+
+
 def test_tunnel_sector_and_strikes():
     assert list(in_sector(np.radians([0, 10, 180, 350]), (-30, 30))) == [True, True, False, True]
     t = np.linspace(0, 1, 11)
