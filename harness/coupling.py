@@ -90,9 +90,9 @@ class _FMUInstance:
             raise InstanceFailed(f"({exc}): {coupling._reason(b.name)}") from None
         self.radii = r[r > 0]
 
-    def step(self, t: float, h: float, u: np.ndarray) -> None:
+    def step(self, t: float, h: float, u: list) -> None:
         try:
-            self.slave.setReal(self.c.input_vr, u.tolist())
+            self.slave.setReal(self.c.input_vr, u)
             self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         except self._error as exc:
             raise InstanceFailed(f"({exc}): {self.c._reason()}") from None
@@ -132,8 +132,8 @@ class _CoreInstance:
         self.radii = r[r > 0]
         self._names = coupling.input_names
 
-    def step(self, t: float, h: float, u: np.ndarray) -> None:
-        self.core.inputs = dict(zip(self._names, u.tolist()))  # every input, as setReal sets them all
+    def step(self, t: float, h: float, u: list) -> None:
+        self.core.inputs = dict(zip(self._names, u))  # every input, as setReal sets them all
         ok, msg = self.core.do_step(t, h)
         if not ok:
             self.c.log.append((self.name, 3, "logStatusDiscard", msg))
@@ -229,6 +229,9 @@ class Coupling:
 
         k_done = -1
         psi_at = self._psi_at
+        n_inputs = len(self.input_names)
+        zeros = [0.0] * n_inputs
+        wind_u, wind_v = float(wind_u), float(wind_v)
         if not failed:
             vz_now = {}
             try:
@@ -245,9 +248,13 @@ class Coupling:
                         psi = rows[b.name][-1][psi_at]
                         vz = airwake.vertical(t, r, psi, b.hub, radius) if len(r) else np.zeros(0)
                         vz_now[b.name] = vz
-                        u = np.zeros(len(self.input_names))
-                        u[0], u[1], u[2], u[3], u[4], u[5] = omega, pitch[0], pitch[1], pitch[2], wind_u, wind_v
-                        u[6 : 6 + len(vz)] = vz
+                        # every input, in INPUTS order (as floats: what setReal sets), the stations' beyond
+                        # the blade's at 0
+                        u = [float(omega), float(pitch[0]), float(pitch[1]), float(pitch[2]), wind_u, wind_v]
+                        u += vz.tolist()
+                        if len(u) > n_inputs:
+                            raise ValueError(f"{len(vz)} airwake stations; the blade takes at most {n_inputs - 6}")
+                        u += zeros[: n_inputs - len(u)]
                         inst.step(t, t1 - t, u)
                     record(k + 1)
                     speeds.append(omega)

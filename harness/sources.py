@@ -362,15 +362,15 @@ class Airwake:
         r = np.asarray(r, float)
         if not self.terms or self.speed == 0:
             return np.zeros_like(r)
-        if r.ndim == 1 and all(term.kind in _FLOAT_KINDS for term in self.terms):
-            return self._vertical_floats(t, r, psi, hub, radius)
-        return self._vertical_arrays(t, r, psi, hub, radius)
+        got = self._vertical_floats(t, r, psi, hub, radius) if r.ndim == 1 else None
+        return got if got is not None else self._vertical_arrays(t, r, psi, hub, radius)
 
-    def _vertical_floats(self, t: float, r: np.ndarray, psi: float, hub, radius: float) -> np.ndarray:
+    def _vertical_floats(self, t: float, r: np.ndarray, psi: float, hub, radius: float) -> np.ndarray | None:
         """:meth:`vertical` of the uniform, gust, half-disk and gradient terms in Python floats, the
         same IEEE operations as :meth:`_vertical_arrays` in the same order, station by station (this
         runs for every blade and step, and numpy's calls on a blade's 15 stations cost more than the
-        arithmetic; tests/test_harness.py compares the two bit for bit)."""
+        arithmetic; tests/test_harness.py compares the two bit for bit); None where a term is of
+        another kind (a table, turbulence: numpy's)."""
         rl = r.tolist()
         acc, rows = 0.0, None  # the sum so far: one number for every station, then one per station
         c = s = d0 = d1 = None
@@ -388,6 +388,8 @@ class Airwake:
                     chi = math.radians(self.azimuth_deg)
                     d0, d1 = math.cos(chi), -math.sin(chi)  # (self.direction)
                 ratio = term.ratio
+                if k not in _FLOAT_KINDS:
+                    return None
                 if k == "half_disk":  # the sum so far plus the term's value (ratio, or 0 where along >= 0)
                     if rows is None:
                         hi, lo = acc + ratio, acc + 0.0
