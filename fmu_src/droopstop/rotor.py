@@ -211,10 +211,11 @@ class RotorRun:
         thread throughout (droopstop.threads.single), the calls of ``inputs`` included.
 
         ``inputs`` is a function of t: it is called once per interval, in order, but up to ``ahead``
-        intervals before the interval is taken, so that the compiled step takes the intervals between
-        two rotor-speed levels in one call (KernelStep.advance_table).  An inputs function that reads the run's
-        own state (a controller) needs ``ahead=1``: each call then comes just before its interval.  An
-        exception of ``inputs`` is raised when its interval is reached, after the intervals before it."""
+        intervals before the interval is taken, so that the compiled step takes the intervals
+        between two rotor-speed levels in one call (KernelStep.advance_table).  An inputs function
+        that reads the run's own state (a controller) needs ``ahead=1``: each call then comes just
+        before its interval.  An exception of ``inputs`` is raised when its interval is reached,
+        after the intervals before it; the history to there is the same either way, to the bit."""
         if not (math.isfinite(dt) and dt > 0 and math.isfinite(t_end)):
             raise ValueError(f"need a finite t_end and dt > 0, got t_end = {t_end!r} s, dt = {dt!r} s")
         if type(ahead) is not int or ahead < 1:

@@ -19,6 +19,10 @@ interval goes on with the reference's own plan (``advance_through`` and ``_finis
 steps where an event may be (the event located by :class:`Locator`, the method's switch), the
 kernel's steps between.  A parked rotor's interval with a possible event is the reference's.  A
 failure anywhere rolls the interval back whole, and the reference takes it.
+:meth:`KernelStep.advance_table` (ds_run) takes many such intervals of
+:meth:`droopstop.rotor.RotorRun.history` in one call, with their inputs as a table: each interval
+as :meth:`KernelStep.step` would take it on the plan of the last one, up to the first it would not
+(a new level, an event, a stop that moves), which is left to the caller.
 
 The reference's event location (``NewmarkSolver._first_event``) and event-free blocks
 (``NewmarkSolver._scan``) are compiled too (:class:`Locator`), with scipy's own C routines (brentq,
