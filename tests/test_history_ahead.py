@@ -159,3 +159,37 @@ def test_without_the_kernel_the_history_is_the_references(engine):
     assert run.kernel is None
     b, _ = _history(1, _gusty, t_end=2.0)
     _same(a, b)
+
+
+@pytest.mark.parametrize("reuse", ["one object", "one airwake array", "one airwake list", "one pitch list"])
+def test_an_input_changed_after_its_call_is_taken_as_called(engine, reuse):
+    """An inputs function that returns one object each time, or fills one airwake array or list
+    in place, changes it at the next call: evaluated ahead, each interval still sees the values of
+    its own call (the history is the interval-by-interval one, to the bit)."""
+    engine("compiled")
+
+    def make():
+        held = RotorInputs()
+        arr, lst, pitch = np.zeros(15), [0.0] * 15, [0.0, 0.0, 0.0]
+
+        def inputs(t):
+            omega = 0.35 * NR * t / 4.0
+            vz = [0.4 * math.sin(5.0 * t + 0.1 * i) for i in range(15)]
+            if reuse == "one object":
+                held.omega, held.pitch, held.wind, held.vz = omega, (0.05 + 0.01 * t, 0, 0), (20.0, 0.0), vz
+                return held
+            if reuse == "one airwake array":
+                arr[:] = vz
+                return RotorInputs(omega, (0.05, 0, 0), (20.0, 0.0), arr)
+            if reuse == "one airwake list":
+                lst[:] = vz
+                return RotorInputs(omega, (0.05, 0, 0), (20.0, 0.0), lst)
+            pitch[0] = 0.05 + 0.01 * t
+            return RotorInputs(omega, pitch, (20.0, 0.0), vz)
+
+        return inputs
+
+    a, run = _history(64, make(), t_end=4.0)
+    b, _ = _history(1, make(), t_end=4.0)
+    _same(a, b)
+    assert run.kernel.n_table > 0.5 * len(a["t"])

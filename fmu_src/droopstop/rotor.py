@@ -124,6 +124,41 @@ class RotorInputs:
     vz: np.ndarray | list | float = 0.0
 
 
+#: the types of an input's fields that nothing can change after the call (kept as they are)
+_FIXED = (float, int, tuple, np.floating, np.integer)
+_PLAIN = frozenset({float, int, tuple, bool})  # (the common ones, by type alone: cheaper than isinstance)
+
+
+def _as_called(inp, seen: set):
+    """``inp`` as it is now, for RotorRun.history's inputs evaluated ahead: the object itself when
+    neither it nor a field of it can change before its interval is taken, else a copy (an inputs
+    function may return one object each time, or an airwake array it fills in place, and change
+    it at the next call: the interval must see the values of its own call).  ``seen``: the ids of
+    the objects already taken in this chunk (a second return of one is copied)."""
+    o, p, w, v = fields = inp.omega, inp.pitch, inp.wind, inp.vz
+    fixed = _PLAIN
+    if (type(o) in fixed and type(p) in fixed and type(w) in fixed and type(v) in fixed) or all(
+        isinstance(x, _FIXED) for x in fields
+    ):
+        key = id(inp)
+        if key not in seen:
+            seen.add(key)
+            return inp
+    o, p, w, v = (x if isinstance(x, _FIXED) else _copied(x) for x in fields)
+    return RotorInputs(o, p, w, v)
+
+
+def _copied(value):
+    """A copy of a mutable input field (a list, an array): the same values, the same types."""
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, list):
+        return list(value)
+    import copy
+
+    return copy.copy(value)
+
+
 @dataclass
 class RotorRun:
     """Steps a built :class:`~droopstop.build.Unit` on a turning rotor (module docstring)."""
@@ -212,10 +247,13 @@ class RotorRun:
 
         ``inputs`` is a function of t: it is called once per interval, in order, but up to ``ahead``
         intervals before the interval is taken, so that the compiled step takes the intervals
-        between two rotor-speed levels in one call (KernelStep.advance_table).  An inputs function
-        that reads the run's own state (a controller) needs ``ahead=1``: each call then comes just
-        before its interval.  An exception of ``inputs`` is raised when its interval is reached,
-        after the intervals before it; the history to there is the same either way, to the bit."""
+        between two rotor-speed levels in one call (KernelStep.advance_table).  Each interval sees
+        the values of its own call: an object returned again, or a field that can change (a list,
+        an array filled in place), is copied at the call.  An inputs function that reads the run's
+        own state (a controller) needs ``ahead=1``: each call then comes just before its interval
+        (as always without the compiled step).  An exception of ``inputs`` is raised when its
+        interval is reached, after the intervals before it; the history to there is the same
+        either way, to the bit."""
         if not (math.isfinite(dt) and dt > 0 and math.isfinite(t_end)):
             raise ValueError(f"need a finite t_end and dt > 0, got t_end = {t_end!r} s, dt = {dt!r} s")
         if type(ahead) is not int or ahead < 1:
@@ -230,6 +268,8 @@ class RotorRun:
         kernel = self.kernel
         step = kernel.step if kernel is not None else None
         run = kernel.advance_table if kernel is not None and ahead > 1 else None
+        if run is None:
+            ahead = 1  # (nothing to take in one call: each input just before its interval)
         # the inputs evaluated ahead: of intervals k0 ... k0 + len(chunk) - 1, the next one chunk[pos]
         chunk, pos, failure, table, good = [], 0, None, None, 0
         # one BLAS thread for the whole run, as for each of its steps (droopstop.threads): opened
@@ -241,9 +281,11 @@ class RotorRun:
                     if failure is not None:
                         raise failure
                     chunk, pos = [], 0
+                    seen = set()
                     try:
                         for j in range(k, min(n, k + ahead)):
-                            chunk.append(inputs(t0 + j * dt))
+                            inp = inputs(t0 + j * dt)
+                            chunk.append(_as_called(inp, seen) if ahead > 1 else inp)
                     except Exception as exc:  # noqa: BLE001 - raised when its interval comes
                         if not chunk:
                             raise
