@@ -464,7 +464,11 @@ def sweep(
                         processes=True,
                         host="127.0.0.1",
                         dashboard_address=dashboard,
-                        silence_logs=40,
+                        # Dask's own logs at CRITICAL only: every failure of a case reaches the sweep
+                        # through its future (a failed row with the reason), and at the cluster's close
+                        # a worker's heartbeat racing the scheduler's shutdown logged a harmless
+                        # CommClosedError with its traceback (measured on a slower machine, make demo)
+                        silence_logs=50,
                     )
                 client = Client(cluster)
             # else: connected before the store was opened
