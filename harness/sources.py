@@ -382,14 +382,14 @@ class Airwake:
                 if not term.t0 <= t <= term.t0 + term.duration:
                     continue
                 add = term.ratio * 0.5 * (1 - math.cos(2 * math.pi * (t - term.t0) / term.duration))
+            elif k not in _FLOAT_KINDS:
+                return None
             else:
                 if c is None:  # (AirwakeTerm.ratio_at's along = px d0 + py d1, px = r cos psi, py = r sin psi)
                     c, s = math.cos(psi), math.sin(psi)
                     chi = math.radians(self.azimuth_deg)
                     d0, d1 = math.cos(chi), -math.sin(chi)  # (self.direction)
                 ratio = term.ratio
-                if k not in _FLOAT_KINDS:
-                    return None
                 if k == "half_disk":  # the sum so far plus the term's value (ratio, or 0 where along >= 0)
                     if rows is None:
                         hi, lo = acc + ratio, acc + 0.0

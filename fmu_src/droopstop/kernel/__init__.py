@@ -338,6 +338,16 @@ class _Run(ctypes.Structure):
 RUN_COLUMNS = 12
 
 
+def _station_values(vz, ns: int) -> list | None:
+    """An airwake ``vz`` that is neither a list of ns values nor one float (an array, a numpy
+    scalar) as the list of its values at the ns stations, as KernelStep.step passes it to ds_step;
+    None where its shape is neither one value nor ns (the reference path reports it)."""
+    vz = np.asarray(vz, float)
+    if vz.shape == ():
+        return [float(vz)] * ns
+    return vz.tolist() if vz.shape == (ns,) else None
+
+
 class _Declined(Exception):
     """The kernel's steps in the rest of an interval failed (KernelStep._rest rolls it back)."""
 
@@ -610,12 +620,10 @@ class KernelStep:
                     self._vz[:] = [vz] * ns
                     self._vz_scalar = vz
             else:
-                vz = np.asarray(vz, float)
-                if vz.shape == ():
-                    vz = np.full(ns, float(vz))
-                elif vz.shape != (ns,):
+                values = _station_values(vz, ns)
+                if values is None:
                     return False  # the reference path reports it
-                self._vz[:] = vz.tolist()
+                self._vz[:] = values
                 self._vz_scalar = None
         pitch, wind = inp.pitch, inp.wind
         try:  # (cos psi, sin psi and theta_0 at psi: ds_step_ctx, as BladeAero.load)
@@ -668,21 +676,20 @@ class KernelStep:
         if not has_load and solver.f_held is not None:
             return None
         width = 6 + self._ns
-        n_in = count
         run = self.run
         band = self._band
         if band[0] is not config or band[1] is not run.schedule:
             band = self._band = _stop_band(config, run.schedule)
         r = self._run_args
-        r.n_in, r.width, r.has_aero = n_in, width, int(self._has_aero)
+        r.n_in, r.width, r.has_aero = count, width, int(self._has_aero)
         r.work_limit = -1 if solver.work_limit is None else min(int(solver.work_limit), 2**31 - 1)
         r.k0, r.t0, r.dt, r.t_end = k0, t0, dt, t_end
         r.lo, r.hi, r.nominal = band[2], band[3], run.nominal_speed
         r.q, r.omega_level, r.status = run.resolution * run.nominal_speed, config.omega, float(solver.contact)
         r.dt_solver, r.h, r.t, r.psi = solver.dt, last[1], solver.t, run.psi
         r.diss, r.loss, r.work, r.n_steps = solver.dissipated, solver.impact_loss, solver.external_work, solver.n_steps
-        rows = np.empty((n_in, RUN_COLUMNS))
-        p_addr, _keep, need, size = last[4]
+        rows = np.empty((count, RUN_COLUMNS))
+        p_addr, _keep, _need, size = last[4]  # (its scratch was grown for the last step already)
         stride = size + self._N
         at = self._slab_used
         if at + 2 * stride > self._slab_len:
@@ -733,13 +740,10 @@ class KernelStep:
                     elif type(vz) is list and len(vz) == ns:
                         row += vz
                     else:
-                        vz = np.asarray(vz, float)
-                        if vz.shape == ():
-                            row += [float(vz)] * ns
-                        elif vz.shape == (ns,):
-                            row += vz.tolist()
-                        else:
+                        values = _station_values(vz, ns)
+                        if values is None:
                             break
+                        row += values
             except (TypeError, IndexError, ValueError, AttributeError, OverflowError):
                 break
             extend(row)
