@@ -46,6 +46,7 @@ spring in few modes chatters in repeated impacts.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -136,27 +137,15 @@ def _as_called(inp, seen: set):
     it at the next call: the interval must see the values of its own call).  ``seen``: the ids of
     the objects already taken in this chunk (a second return of one is copied)."""
     o, p, w, v = fields = inp.omega, inp.pitch, inp.wind, inp.vz
-    fixed = _PLAIN
-    if (type(o) in fixed and type(p) in fixed and type(w) in fixed and type(v) in fixed) or all(
+    if (type(o) in _PLAIN and type(p) in _PLAIN and type(w) in _PLAIN and type(v) in _PLAIN) or all(
         isinstance(x, _FIXED) for x in fields
     ):
         key = id(inp)
         if key not in seen:
             seen.add(key)
             return inp
-    o, p, w, v = (x if isinstance(x, _FIXED) else _copied(x) for x in fields)
-    return RotorInputs(o, p, w, v)
-
-
-def _copied(value):
-    """A copy of a mutable input field (a list, an array): the same values, the same types."""
-    if isinstance(value, np.ndarray):
-        return value.copy()
-    if isinstance(value, list):
-        return list(value)
-    import copy
-
-    return copy.copy(value)
+    # (a list, an array: copy.copy gives the same values and types, an array's data copied)
+    return RotorInputs(*(x if isinstance(x, _FIXED) else copy.copy(x) for x in fields))
 
 
 @dataclass
