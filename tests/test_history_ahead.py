@@ -79,8 +79,12 @@ def test_the_compiled_runs_stop_where_the_stops_retract_and_extend(engine):
 
 @pytest.mark.parametrize(
     "form",
-    ["float", "list", "array", "numpy scalar", "ints", "numpy floats", "a string pitch", "a list of the wrong length"],
-)
+    [
+        "float", "list", "array", "numpy scalar", "ints", "numpy floats", "a string pitch",
+        "a list of the wrong length", "an airwake list of ints", "airwakes of one value and of the stations mixed",
+        "a string airwake",
+    ],
+)  # fmt: skip
 def test_every_form_of_input_gives_the_same_history_ahead_or_not(engine, form):
     engine("compiled")
 
@@ -101,6 +105,12 @@ def test_every_form_of_input_gives_the_same_history_ahead_or_not(engine, form):
             pitch = ("0.05", 0.0, 0.0)  # (step() refuses it, the reference parses it)
         elif form == "a list of the wrong length" and odd:
             vz = [0.1] * 14
+        elif form == "an airwake list of ints":
+            vz = [i % 2 for i in range(15)]  # (KernelStep.table's blocks then convert as one list)
+        elif form == "airwakes of one value and of the stations mixed" and odd:
+            vz = [0.25 - 0.01 * i for i in range(15)]
+        elif form == "a string airwake" and odd:
+            vz = ["0.25"] * 15  # (step() refuses it, the reference parses it)
         return RotorInputs(omega, pitch, wind, vz)
 
     a, _ = _history(64, inputs, t_end=3.0)
@@ -193,3 +203,20 @@ def test_an_input_changed_after_its_call_is_taken_as_called(engine, reuse):
     b, _ = _history(1, make(), t_end=4.0)
     _same(a, b)
     assert run.kernel.n_table > 0.5 * len(a["t"])
+
+
+@pytest.mark.parametrize("vz", [None, "gusty", [0.1] * 7 + ["x"] * 8])
+def test_an_airwake_that_is_not_numbers_fails_the_run_naming_it(engine, vz):
+    """Not a traceback from deep inside the aerodynamics: a failed run, its message naming the value
+    and what is allowed, the history up to it kept (ahead or not, compiled or not)."""
+    for kind in ("compiled", "reference"):
+        engine(kind)
+
+        def inputs(t):
+            return RotorInputs(0.2 * NR, (0.05, 0.0, 0.0), (20 * KT, 0.0), vz if t >= 0.5 else 0.0)
+
+        for ahead in (64, 1):
+            h, _ = _history(ahead, inputs, t_end=1.0)
+            assert h.status == "failed", (kind, ahead)
+            assert f"airwake vz = {vz!r}" in h.message and "15 finite numbers" in h.message, h.message
+            assert h["t"][-1] == pytest.approx(0.5)

@@ -148,6 +148,23 @@ def _as_called(inp, seen: set):
     return RotorInputs(*(x if isinstance(x, _FIXED) else copy.copy(x) for x in fields))
 
 
+def _airwake(vz, ns: int) -> np.ndarray:
+    """The airwake ``vz`` [m/s] as numbers: () or (ns,) finite floats (numbers as float() takes them,
+    as the pitch and the wind are); ValueError naming the value and what is allowed otherwise."""
+    try:
+        got = np.asarray(vz, dtype=float)
+    except (TypeError, ValueError):
+        got = None
+    if got is None or got.shape not in ((), (ns,)) or not np.isfinite(got).all():
+        text = repr(vz)
+        text = text if len(text) <= 160 else text[:157] + "..."
+        shape = "" if got is None else f" (shape {got.shape})"
+        raise ValueError(
+            f"airwake vz = {text}{shape} must be one finite number or {ns} finite numbers, one per station [m/s]"
+        )
+    return got
+
+
 @dataclass
 class RotorRun:
     """Steps a built :class:`~droopstop.build.Unit` on a turning rotor (module docstring)."""
@@ -193,6 +210,8 @@ class RotorRun:
         pitch = tuple(float(p) for p in inp.pitch)
         wind = tuple(float(v) for v in inp.wind)
         vz = inp.vz
+        if aero is not None:
+            vz = _airwake(vz, aero.n_stations)
 
         def load(t, w, v):
             f = -rest * (KG @ w) if rest else np.zeros(len(w))

@@ -341,8 +341,12 @@ RUN_COLUMNS = 12
 def _station_values(vz, ns: int) -> list | None:
     """An airwake ``vz`` that is neither a list of ns values nor one float (an array, a numpy
     scalar) as the list of its values at the ns stations, as KernelStep.step passes it to ds_step;
-    None where its shape is neither one value nor ns (the reference path reports it)."""
-    vz = np.asarray(vz, float)
+    None where it is not numbers or its shape is neither one value nor ns (the reference path
+    reports it)."""
+    try:
+        vz = np.asarray(vz, float)
+    except (TypeError, ValueError, OverflowError):
+        return None
     if vz.shape == ():
         return [float(vz)] * ns
     return vz.tolist() if vz.shape == (ns,) else None
@@ -613,7 +617,10 @@ class KernelStep:
         if ns:
             vz = inp.vz
             if type(vz) is list and len(vz) == ns:
-                self._vz[:] = vz  # (BladeCoSim's checked floats)
+                try:
+                    self._vz[:] = vz  # (BladeCoSim's checked floats)
+                except (TypeError, ValueError, OverflowError):
+                    return False  # (a string, which ctypes refuses: the reference path reports it)
                 self._vz_scalar = None
             elif type(vz) is float:  # one value at every station (a library run's still air)
                 if vz != self._vz_scalar:
@@ -726,28 +733,50 @@ class KernelStep:
         not take as it is (its interval is then the caller's, and so is every one after it).  Each
         value is the C double :meth:`step` would pass.  Returns (table, k)."""
         ns = self._ns
-        flat = []
-        extend = flat.extend
-        k = 0
+        heads, airwakes = [], []  # per row: (Omega, pitch, wind); the airwake (a float or ns floats)
+        scalar = True  # every airwake one float (a library run's still air, a uniform gust)
         for inp in inputs:
             try:
                 pitch, wind = inp.pitch, inp.wind
-                row = [float(inp.omega), pitch[0], pitch[1], pitch[2], wind[0], wind[1]]
+                head = (float(inp.omega), pitch[0], pitch[1], pitch[2], wind[0], wind[1])
                 if ns:
                     vz = inp.vz
-                    if type(vz) is float:
-                        row += [vz] * ns
-                    elif type(vz) is list and len(vz) == ns:
-                        row += vz
-                    else:
-                        values = _station_values(vz, ns)
-                        if values is None:
-                            break
-                        row += values
+                    if type(vz) is not float:
+                        if type(vz) is not list or len(vz) != ns:
+                            vz = _station_values(vz, ns)
+                            if vz is None:
+                                break
+                        scalar = False
+                    airwakes.append(vz)
             except (TypeError, IndexError, ValueError, AttributeError, OverflowError):
                 break
-            extend(row)
-            k += 1
+            heads.append(head)
+        k = len(heads)
+        # the two blocks converted apart (an airwake of one value broadcast over the stations, not
+        # converted ns times); either not plainly of float64 numbers: the flat list's conversion
+        try:
+            top = np.array(heads)
+            side = np.array(airwakes) if ns else None
+        except (TypeError, ValueError, OverflowError):
+            top = side = None
+        if (
+            k
+            and top is not None
+            and top.dtype == np.float64
+            and top.shape == (k, 6)
+            and (not ns or (side.dtype == np.float64 and side.shape == ((k,) if scalar else (k, ns))))
+        ):
+            table = np.empty((k, 6 + ns))
+            table[:, :6] = top
+            if ns:
+                table[:, 6:] = side[:, None] if scalar else side
+            return table, k
+        flat = []
+        for i in range(k):
+            flat += heads[i]
+            if ns:
+                vz = airwakes[i]
+                flat += [vz] * ns if type(vz) is float else vz
         try:
             table = np.array(flat)
         except (TypeError, ValueError, OverflowError):
