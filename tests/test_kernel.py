@@ -674,3 +674,41 @@ def test_units_sharing_operators_step_in_two_threads_as_alone(engine):
         together = list(pool.map(run, range(6)))
     for rows in together:
         assert np.array_equal(rows, alone)
+
+
+def test_the_lane_routines_scalar_form_steps_as_the_vector_form_to_the_bit(engine, monkeypatch, tmp_path):
+    """step.c's lane routines (two rows per 2-lane register, GCC's vector extensions) and their
+    plain-C form (-DDS_SCALAR, for a compiler without them) make the same operations in the same
+    order: a gusty run-up with its stop contacts gives the same history to the bit."""
+    import math
+
+    from droopstop.build import build_unit
+    from droopstop.presets import get_preset, rotor_defaults
+    from droopstop.rotor import RotorInputs, RotorRun
+
+    nr = rotor_defaults("h46_blade")["nominal_speed"]
+
+    def history():
+        blade = get_preset("h46_blade", droop_stop_angle=math.radians(-1.25), flap_stop_angle=math.radians(1.5))
+        unit = build_unit(blade, method="swap_on", initial="rest", flap_stop=True, aero=dict(chord=0.4635))
+        run = RotorRun(unit, nr)
+
+        def inputs(t):
+            vz = [0.5 * math.sin(3.0 * t + 0.2 * i) for i in range(15)]
+            return RotorInputs(0.3 * nr * t / 3.0, (math.radians(3.0), 0.01 * t, 0.0), (20.0, 2.0), vz)
+
+        h = run.history(3.0, 5e-3, inputs)
+        assert run.kernel is not None and run.kernel.n_steps > 500
+        return h
+
+    engine("compiled")
+    a = history()
+    monkeypatch.setenv("DROOPSTOP_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(K, "CFLAGS", [*K.CFLAGS, "-DDS_SCALAR"])
+    engine("compiled")
+    assert K.load() is not None and (tmp_path / "cache" / K.library_name()).is_file()
+    b = history()
+    assert len(a.events) >= 2 and any(e.kind == "contact" for e in a.events), a.events
+    assert [(e.t, e.kind) for e in a.events] == [(e.t, e.kind) for e in b.events]
+    for name in a.cols:
+        assert np.asarray(a[name]).tobytes() == np.asarray(b[name]).tobytes(), name

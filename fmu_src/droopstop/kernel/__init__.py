@@ -79,7 +79,7 @@ __all__ = [
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 13
+VERSION = 14
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike;
 #: loops unrolled (the short products of a step: ds_step 13.6 -> 12.6 ms in an engagement, the
 #: same operations in the same order, so the same numbers)
@@ -114,7 +114,9 @@ class _Plan(ctypes.Structure):
             (k, ctypes.c_double)
             for k in ("q_factor", "twist", "lift_slope", "cd0", "drag_rise", "sin_stall", "sin_hi", "plate_normal")
         ]
-        + [(k, _D) for k in ("A", "c", "B", "Lt", "W", "w", "H")]
+        + [(k, _D) for k in ("At", "c", "B", "LtT")]
+        + [(k, ctypes.c_int) for k in ("na", "nq")]
+        + [(k, _D) for k in ("W", "w", "H")]
         + [(k, ctypes.c_int) for k in ("m", "r", "n_u")]
         + [(k, _D) for k in ("E", "eoff")]
         + [(k, _I) for k in ("falling", "inside", "loaded")]
@@ -290,6 +292,15 @@ def _pack(arrays: dict):
         addr[k] = base + 8 * at
         at += a.size
     return buf, addr
+
+
+def _lanes(rows: np.ndarray) -> np.ndarray:
+    """The rows (r, k) transposed and padded to an even count with zeros, (k, r + r % 2), as
+    step.c's lane routines read them (each lane of a pair one row)."""
+    r, k = rows.shape
+    out = np.zeros((k, r + r % 2))
+    out[:, :r] = rows.T
+    return out
 
 
 def _stop_band(config, schedule) -> tuple:
@@ -485,7 +496,7 @@ class KernelStep:
         # speed adds to them (step.c): not the reference's per level (ImpactSystem._output_ops),
         # equal to it to round-off
         ops = self.system.static_output_ops(ph)
-        arrays = {"Lt": Lt, "C": ph.C}
+        arrays = {"LtT": _lanes(Lt), "C": ph.C}
         has_minv = not (ph.diagonal or ph.unit_mass)
         if has_minv:
             arrays["Minv"] = np.linalg.inv(ph.M)
@@ -495,8 +506,9 @@ class KernelStep:
         fields.update(st["fields"])
         aero = self.aero
         p = _Plan(
-            n=n, N=N, n_ev=len(ph.events), n_lt=len(Lt), h=h, has_minv=int(has_minv), has_load=int(has_load),
-            has_aero=int(aero is not None and has_load), nl=ops["nl"], ng=ops["ng"], oKo=ops["oKo"],
+            n=n, N=N, n_ev=len(ph.events), n_lt=len(Lt), na=n + n % 2, nq=len(Lt) + len(Lt) % 2, h=h,
+            has_minv=int(has_minv), has_load=int(has_load), has_aero=int(aero is not None and has_load),
+            nl=ops["nl"], ng=ops["ng"], oKo=ops["oKo"],
             K_beta=self.model.K_beta, oGo=ops["oGo"],
         )  # fmt: skip
         for name, value in fields.items():  # (the held load's fields only in a plan that has one)
@@ -526,7 +538,7 @@ class KernelStep:
         template, keep = self._template(ph, h, has_load)[:2]
         A, B, c = solver._operator(contact, h)
         arrays = {
-            "A": A,
+            "At": _lanes(A[2 * n :]),
             "c": c,
             "B": B,
             "E": [ev.row for ev in ph.events] or np.zeros((1, n)),

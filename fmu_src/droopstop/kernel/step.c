@@ -26,14 +26,16 @@
  * ds_step returns how many of the m steps it took before the first that may hold an event (all m:
  * the outputs too); the caller takes that step with the reference's event location.  The location
  * itself (ds_first_event) and the reference's event-free blocks (ds_block) are compiled below, on
- * the reference's own numbers.  Plain C99, no Python headers: loaded with ctypes (droopstop.kernel).
+ * the reference's own numbers.  Plain C99 (with GCC's or clang's vector extensions for the lane
+ * routines where the compiler has them, their scalar form otherwise), no Python headers: loaded
+ * with ctypes (droopstop.kernel).
  * The arithmetic is the reference's, in another order: results agree to round-off, amplified by
  * the impacts as any other change of order is (tests/test_kernel.py measures it).
  */
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 13
+#define DS_KERNEL_VERSION 14
 
 typedef struct {
     /* sizes */
@@ -60,11 +62,13 @@ typedef struct {
     const double *STdr; /* N x ns */
     const double *radii, *twist_shape; /* ns */
     double q_factor, twist, lift_slope, cd0, drag_rise, sin_stall, sin_hi, plate_normal;
-    /* one Newmark step of size h: z1 = A z0 + c + B g */
-    const double *A;    /* 3n x 3n */
+    /* one Newmark step of size h: z1 = A z0 + c + B g; of A its acceleration rows only (the other
+     * rows are the Newmark updates), transposed for lanes_dot4 */
+    const double *At;   /* 3n x na: At[j na + i] = A[2n + i][j] (i < n), zero in the pad column */
     const double *c;    /* 3n */
     const double *B;    /* 3n x n */
-    const double *Lt;   /* n_lt x n: sqrt(h) L^T, C = L L^T (the damping roots) */
+    const double *LtT;  /* n x nq: the damping roots sqrt(h) L^T (n_lt x n, C = L L^T), transposed */
+    int na, nq;         /* n and n_lt, rounded up to even (the lanes' pairs) */
     /* or the stacked operator of m steps (NewmarkSolver._block_ops and _held_rows): y = W z0 + w + H g
      * stacks per event its gaps then its rates at the states 0..m (2 (m + 1) n_ev rows), the
      * damping roots of every step (n_u rows), then z_m (3n rows); W NULL: the steps one by one */
@@ -107,6 +111,118 @@ static inline double dot(const double *a, const double *b, int n)
     for (; i < n; i++) s0 += a[i] * b[i];
     return (s0 + s1) + (s2 + s3);
 }
+
+/* Sums of several rows at once, each lane of a 2-lane register one row, so that a loop step
+ * serves two or four rows and the per-row setup, remainder and reduction of dot are paid once per
+ * block.  Each lane makes exactly the operations of the scalar routine it replaces, in its order
+ * (no contraction, -ffp-contract=off): the same sums to the bit.
+ *
+ * lanes_dot4: y[i] = dot(row i, z, len) + add[i] for rows i < rows, from Rt (len x ld: Rt[j ld + i]
+ * = row i's entry j, ld even >= rows, the pad lane's entries finite): dot's four partial sums s0..s3
+ * (s_{j mod 4}, the remainder into s0) and its (s0 + s1) + (s2 + s3). */
+#if (defined(__GNUC__) || defined(__clang__)) && !defined(DS_SCALAR) /* (-DDS_SCALAR: the scalar form) */
+typedef double ds_v2 __attribute__((vector_size(16)));
+typedef double ds_v2u __attribute__((vector_size(16), aligned(8), may_alias)); /* (loads at any 8-byte address) */
+#define LD2(p) (*(const ds_v2u *)(p))
+
+static void put_rows(double *y, const double *add, int i, int rows, ds_v2 t)
+{
+    y[i] = t[0] + add[i];
+    if (i + 1 < rows) y[i + 1] = t[1] + add[i + 1];
+}
+
+static void lanes_dot4(const double *Rt, int ld, int rows, const double *z, int len, const double *add, double *y)
+{
+    const ds_v2 zero = {0.0, 0.0};
+    int i = 0;
+    for (; i + 2 < rows; i += 4) { /* four rows: two pairs */
+        ds_v2 a0 = zero, a1 = zero, a2 = zero, a3 = zero, b0 = zero, b1 = zero, b2 = zero, b3 = zero;
+        const double *r = Rt + i;
+        int j = 0;
+        for (; j + 4 <= len; j += 4, r += 4 * (long)ld) {
+            ds_v2 z0 = {z[j], z[j]}, z1 = {z[j + 1], z[j + 1]}, z2 = {z[j + 2], z[j + 2]}, z3 = {z[j + 3], z[j + 3]};
+            a0 += LD2(r) * z0;
+            b0 += LD2(r + 2) * z0;
+            a1 += LD2(r + ld) * z1;
+            b1 += LD2(r + ld + 2) * z1;
+            a2 += LD2(r + 2 * (long)ld) * z2;
+            b2 += LD2(r + 2 * (long)ld + 2) * z2;
+            a3 += LD2(r + 3 * (long)ld) * z3;
+            b3 += LD2(r + 3 * (long)ld + 2) * z3;
+        }
+        for (; j < len; j++, r += ld) {
+            ds_v2 zj = {z[j], z[j]};
+            a0 += LD2(r) * zj;
+            b0 += LD2(r + 2) * zj;
+        }
+        put_rows(y, add, i, rows, (a0 + a1) + (a2 + a3));
+        put_rows(y, add, i + 2, rows, (b0 + b1) + (b2 + b3));
+    }
+    for (; i < rows; i += 2) { /* a last pair */
+        ds_v2 a0 = zero, a1 = zero, a2 = zero, a3 = zero;
+        const double *r = Rt + i;
+        int j = 0;
+        for (; j + 4 <= len; j += 4, r += 4 * (long)ld) {
+            a0 += LD2(r) * (ds_v2){z[j], z[j]};
+            a1 += LD2(r + ld) * (ds_v2){z[j + 1], z[j + 1]};
+            a2 += LD2(r + 2 * (long)ld) * (ds_v2){z[j + 2], z[j + 2]};
+            a3 += LD2(r + 3 * (long)ld) * (ds_v2){z[j + 3], z[j + 3]};
+        }
+        for (; j < len; j++, r += ld) a0 += LD2(r) * (ds_v2){z[j], z[j]};
+        put_rows(y, add, i, rows, (a0 + a1) + (a2 + a3));
+    }
+}
+
+/* sum_q (sum_i Lq[i] v[i])^2 + d, each inner sum from 0.0 in the order of i (one accumulator, as
+ * the damping loop's u), the squares added to d in the order of q; from LtT (n x ld: LtT[i ld + q]) */
+static double lanes_squares(const double *LtT, int ld, int rows, const double *v, int n, double d)
+{
+    const ds_v2 zero = {0.0, 0.0};
+    for (int q = 0; q < rows; q += 4) {
+        ds_v2 u = zero, w = zero;
+        const double *r = LtT + q;
+        const int two = q + 2 < rows;
+        for (int i = 0; i < n; i++, r += ld) {
+            ds_v2 vi = {v[i], v[i]};
+            u += LD2(r) * vi;
+            if (two) w += LD2(r + 2) * vi;
+        }
+        d += u[0] * u[0];
+        if (q + 1 < rows) d += u[1] * u[1];
+        if (two) {
+            d += w[0] * w[0];
+            if (q + 3 < rows) d += w[1] * w[1];
+        }
+    }
+    return d;
+}
+#else
+static void lanes_dot4(const double *Rt, int ld, int rows, const double *z, int len, const double *add, double *y)
+{
+    for (int i = 0; i < rows; i++) {
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        int j = 0;
+        for (; j + 4 <= len; j += 4) {
+            s0 += Rt[(long)j * ld + i] * z[j];
+            s1 += Rt[(long)(j + 1) * ld + i] * z[j + 1];
+            s2 += Rt[(long)(j + 2) * ld + i] * z[j + 2];
+            s3 += Rt[(long)(j + 3) * ld + i] * z[j + 3];
+        }
+        for (; j < len; j++) s0 += Rt[(long)j * ld + i] * z[j];
+        y[i] = ((s0 + s1) + (s2 + s3)) + add[i];
+    }
+}
+
+static double lanes_squares(const double *LtT, int ld, int rows, const double *v, int n, double d)
+{
+    for (int q = 0; q < rows; q++) {
+        double u = 0.0;
+        for (int i = 0; i < n; i++) u += LtT[(long)i * ld + q] * v[i];
+        d += u * u;
+    }
+    return d;
+}
+#endif
 
 /* libm's pow itself, which Python's ** (and numpy's scalar **) call: through a volatile pointer,
  * since the compiler makes pow(x, 2) into x * x, and libm's pow differs from that product in the
@@ -318,14 +434,16 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
         for (int k = 1; k <= m; k++) {
             /* the acceleration rows of A (the Newmark solve), then the two Newmark updates:
              * a third of the products of z1 = A z0 + c + B g */
-            for (int i = 0; i < n; i++) zn[2 * n + i] = dot(p->A + (long)(2 * n + i) * s, zc, s) + bg[2 * n + i];
+            lanes_dot4(p->At, p->na, n, zc, s, bg + 2 * n, zn + 2 * n);
             for (int i = 0; i < n; i++) {
                 double as = zc[2 * n + i] + zn[2 * n + i];
                 zn[n + i] = zc[n + i] + h2 * as;
                 zn[i] = zc[i] + h * zc[n + i] + h4 * as;
             }
-            for (int i = 0; i < s; i++)
-                if (!isfinite(zn[i])) return -1;
+            /* (no finiteness check per step: a state that is not finite makes every entry of the
+             * next one NaN, through the acceleration rows, which read all of it, so the checks of
+             * the step that may hold an event and of the last state below see it, and return -1 as
+             * a check here would have) */
             int hit = 0;
             for (int e = 0; e < n_ev; e++) {
                 double ge = dot(p->E + (long)e * n, zn, n) + p->eoff[e] + lo[e];
@@ -335,23 +453,22 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
                 dp[e] = de;
             }
             if (hit) {
+                for (int i = 0; i < s; i++)
+                    if (!isfinite(zn[i])) return -1;
                 done = k - 1; /* step k may hold an event: the state before it */
                 break;
             }
             /* the step's mean velocity once, then its damping roots (the same products) */
             double *vb = bg; /* (bg's first 2n entries are free: only its acceleration rows are used) */
             for (int i = 0; i < n; i++) vb[i] = 0.5 * (zc[n + i] + zn[n + i]);
-            for (int q = 0; q < p->n_lt; q++) {
-                const double *Lq = p->Lt + (long)q * n;
-                double u = 0.0;
-                for (int i = 0; i < n; i++) u += Lq[i] * vb[i];
-                diss += u * u;
-            }
+            diss = lanes_squares(p->LtT, p->nq, p->n_lt, vb, n, diss);
             double *t = zc;
             zc = zn;
             zn = t;
         }
         zn = zc; /* the last state taken */
+        for (int i = 0; i < s; i++)
+            if (!isfinite(zn[i])) return -1;
     }
     if (!isfinite(diss)) return -1;
     double work_ext = 0.0;
