@@ -205,18 +205,59 @@ def test_an_input_changed_after_its_call_is_taken_as_called(engine, reuse):
     assert run.kernel.n_table > 0.5 * len(a["t"])
 
 
-@pytest.mark.parametrize("vz", [None, "gusty", [0.1] * 7 + ["x"] * 8])
-def test_an_airwake_that_is_not_numbers_fails_the_run_naming_it(engine, vz):
-    """Not a traceback from deep inside the aerodynamics: a failed run, its message naming the value
-    and what is allowed, the history up to it kept (ahead or not, compiled or not)."""
+BAD = [
+    ("omega", None, "rotor speed omega = None must be a number in [0, 55.292] rad/s"),
+    ("omega", "fast", "rotor speed omega = 'fast'"),
+    ("omega", float("nan"), "rotor speed omega = nan"),
+    ("omega", -1.0, "rotor speed omega = -1.0"),
+    ("omega", 2.5 * NR, "(up to 2 x NR)"),
+    ("omega", [1.0], "rotor speed omega = [1.0]"),
+    ("omega", 3 + 1j, "rotor speed omega = (3+1j)"),
+    ("pitch", None, "pitch (theta_0, theta_1c, theta_1s) = None must be 3 numbers in [-1.5708, 1.5708] rad"),
+    ("pitch", (0.1, 0.0), "= (0.1, 0.0) must be 3 numbers"),
+    ("pitch", (0.1, 0.0, 0.0, 9.0), "must be 3 numbers"),
+    ("pitch", (2.0, 0.0, 0.0), "= 2.0 must be a number in [-1.5708, 1.5708] rad"),
+    ("pitch", ("x", 0.0, 0.0), "= 'x' must be a number"),
+    ("pitch", (float("nan"), 0.0, 0.0), "= nan must be a number"),
+    ("wind", 5.0, "wind (V_x, V_y) = 5.0 must be 2 numbers in [-100, 100] m/s"),
+    ("wind", (1e300, 0.0), "wind (V_x, V_y) = 1e+300 must be a number in [-100, 100] m/s"),
+    ("wind", (float("inf"), 0.0), "= inf must be a number"),
+    ("vz", None, "airwake vz = None must be one number or 15 numbers, one per station, in [-100, 100] m/s"),
+    ("vz", "gusty", "airwake vz = 'gusty'"),
+    ("vz", [0.1] * 7 + ["x"] * 8, "airwake vz = [0.1, 0.1"),
+    ("vz", [0.1] * 3, "(shape (3,))"),
+    ("vz", 150.0, "airwake vz = 150.0"),
+    ("vz", [0.0] * 14 + [float("nan")], "nan]"),
+    ("inputs", None, "the inputs of an interval must be a RotorInputs, got None"),
+    ("inputs", (0.2, (0.05, 0, 0)), "must be a RotorInputs, got (0.2,"),
+]
+
+
+@pytest.mark.parametrize("field,value,says", BAD, ids=[f"{f}={v!r}"[:40] for f, v, _ in BAD])
+def test_an_input_out_of_its_bounds_fails_the_run_naming_it(engine, field, value, says):
+    """Not a traceback from deep inside the aerodynamics or ctypes, and not a run that goes on with
+    the compiled step where the reference would refuse: a failed run at the bad interval, its
+    message naming the value and what is allowed, the history up to it kept: ahead or not to the
+    bit, the same message compiled or not (the bounds are the FMU's: droopstop.rotor.MAX_*)."""
+    got = []
     for kind in ("compiled", "reference"):
         engine(kind)
 
         def inputs(t):
-            return RotorInputs(0.2 * NR, (0.05, 0.0, 0.0), (20 * KT, 0.0), vz if t >= 0.5 else 0.0)
+            d = dict(omega=0.2 * NR, pitch=(0.05, 0.0, 0.0), wind=(20 * KT, 0.0), vz=0.0)
+            if t < 0.5:
+                return RotorInputs(**d)
+            if field == "inputs":
+                return value
+            d[field] = value
+            return RotorInputs(**d)
 
         for ahead in (64, 1):
             h, _ = _history(ahead, inputs, t_end=1.0)
-            assert h.status == "failed", (kind, ahead)
-            assert f"airwake vz = {vz!r}" in h.message and "15 finite numbers" in h.message, h.message
+            assert h.status == "failed", (kind, ahead, h.status)
+            assert says in h.message, (kind, ahead, h.message)
             assert h["t"][-1] == pytest.approx(0.5)
+            got.append(h)
+    _same(got[0], got[1])  # (compiled, ahead or not)
+    _same(got[2], got[3])  # (the reference's)
+    assert got[0].message == got[2].message and len(got[0]["t"]) == len(got[2]["t"])

@@ -323,7 +323,7 @@ def test_the_compiled_azimuth_terms_are_pythons_to_the_bit(engine):
     lib.ds_cos_sin(x.ctypes.data, len(x), out.ctypes.data)
     want = np.array([(math.cos(v), math.sin(v)) for v in x.tolist()]).ravel()
     assert np.array_equal(out.view(np.int64), want.view(np.int64))
-    assert ctypes.sizeof(K._Ctx) == 8 * 13
+    assert ctypes.sizeof(K._Ctx) == 8 * 17  # (u 9, four addresses, the bounds 4: step.c's ds_ctx)
 
 
 def test_the_stop_band_decides_as_the_schedule(engine):

@@ -60,6 +60,13 @@ from .threads import single
 #: intervals whose inputs RotorRun.history evaluates ahead (see there)
 AHEAD = 64
 
+#: the inputs' physical bounds, the FMU's too (droopstop.variables): a rotor speed up to twice the
+#: nominal, pitch angles within +-90 deg, wind and airwake velocities within 100 m/s (194 kt:
+#: beyond any deck wind).  Outside, an interval is refused: its run fails, naming the value.
+MAX_SPEED_RATIO = 2.0
+MAX_PITCH = math.pi / 2
+MAX_WIND = 100.0
+
 # where a history row's outputs are in the compiled step's record
 _HA, _TD, _TV, _HR, _ME = (
     RECORD[k] for k in ("hinge_angle", "tip_deflection", "tip_velocity", "hinge_rate", "mechanical")
@@ -136,6 +143,8 @@ def _as_called(inp, seen: set):
     function may return one object each time, or an airwake array it fills in place, and change
     it at the next call: the interval must see the values of its own call).  ``seen``: the ids of
     the objects already taken in this chunk (a second return of one is copied)."""
+    if type(inp) is not RotorInputs and not isinstance(inp, RotorInputs):
+        return inp  # (its interval is refused, naming it: RotorRun.configure)
     o, p, w, v = fields = inp.omega, inp.pitch, inp.wind, inp.vz
     if (type(o) in _PLAIN and type(p) in _PLAIN and type(w) in _PLAIN and type(v) in _PLAIN) or all(
         isinstance(x, _FIXED) for x in fields
@@ -148,19 +157,43 @@ def _as_called(inp, seen: set):
     return RotorInputs(*(x if isinstance(x, _FIXED) else copy.copy(x) for x in fields))
 
 
+def _number(name: str, value, lo: float, hi: float, unit: str) -> float:
+    """``value`` as a float in [lo, hi] (numbers as float() takes them); ValueError naming it else."""
+    try:
+        got = None if isinstance(value, bool) else float(value)
+    except (TypeError, ValueError, OverflowError):
+        got = None
+    if got is None or not lo <= got <= hi:
+        raise ValueError(f"{name} = {value!r} must be a number in [{lo:.6g}, {hi:.6g}] {unit}")
+    return got
+
+
+def _numbers(name: str, value, k: int, bound: float, unit: str) -> tuple:
+    """``value`` as k floats in [-bound, bound]; ValueError naming it and what is allowed else."""
+    try:
+        items = list(value)
+    except TypeError:
+        items = None
+    if items is None or len(items) != k or isinstance(value, (str, bytes)):
+        raise ValueError(f"{name} = {value!r} must be {k} numbers in [{-bound:.6g}, {bound:.6g}] {unit}")
+    return tuple(_number(name, x, -bound, bound, unit) for x in items)
+
+
 def _airwake(vz, ns: int) -> np.ndarray:
-    """The airwake ``vz`` [m/s] as numbers: () or (ns,) finite floats (numbers as float() takes them,
-    as the pitch and the wind are); ValueError naming the value and what is allowed otherwise."""
+    """The airwake ``vz`` [m/s] as numbers: () or (ns,) floats within MAX_WIND (numbers as float()
+    takes them, as the pitch and the wind are); ValueError naming the value and what is allowed
+    otherwise."""
     try:
         got = np.asarray(vz, dtype=float)
     except (TypeError, ValueError):
         got = None
-    if got is None or got.shape not in ((), (ns,)) or not np.isfinite(got).all():
+    if got is None or got.shape not in ((), (ns,)) or not (np.abs(got) <= MAX_WIND).all():
         text = repr(vz)
         text = text if len(text) <= 160 else text[:157] + "..."
-        shape = "" if got is None else f" (shape {got.shape})"
+        shape = "" if got is None or got.ndim == 0 else f" (shape {got.shape})"
         raise ValueError(
-            f"airwake vz = {text}{shape} must be one finite number or {ns} finite numbers, one per station [m/s]"
+            f"airwake vz = {text}{shape} must be one number or {ns} numbers, one per station, "
+            f"in [{-MAX_WIND:g}, {MAX_WIND:g}] m/s"
         )
     return got
 
@@ -194,7 +227,12 @@ class RotorRun:
     def configure(self, inp: RotorInputs) -> None:
         """Stops, the phases' rotor speed and the held-load hook for an interval with inputs ``inp``."""
         solver, model, aero = self.unit.solver, self.unit.model, self.unit.aero
-        omega = float(inp.omega)
+        if not isinstance(inp, RotorInputs):
+            raise ValueError(f"the inputs of an interval must be a RotorInputs, got {inp!r}")
+        top = MAX_SPEED_RATIO * self.nominal_speed
+        omega = _number("rotor speed omega", inp.omega, 0.0, top, f"rad/s (up to {MAX_SPEED_RATIO:g} x NR)")
+        pitch = _numbers("pitch (theta_0, theta_1c, theta_1s)", inp.pitch, 3, MAX_PITCH, "rad")
+        wind = _numbers("wind (V_x, V_y)", inp.wind, 2, MAX_WIND, "m/s")
         droop, flap = self.schedule.next(self.unit.system.config, omega / self.nominal_speed)
         q = self.resolution * self.nominal_speed
         omega_q = omega if q == 0 else round(omega / q) * q
@@ -207,8 +245,6 @@ class RotorRun:
             return
         KG = model.K_G
         psi = self.psi
-        pitch = tuple(float(p) for p in inp.pitch)
-        wind = tuple(float(v) for v in inp.wind)
         vz = inp.vz
         if aero is not None:
             vz = _airwake(vz, aero.n_stations)

@@ -16,6 +16,7 @@ import numpy as np
 from .build import INITIAL_MODES
 from .methods import METHODS
 from .presets import PRESETS, stop_angles
+from .rotor import MAX_WIND as _ROTOR_MAX_WIND
 from .units import DEG
 
 __all__ = [
@@ -149,8 +150,9 @@ MAX_ELEMENTS = 100
 #: airwake inputs (and station radii) the FMU declares; aero.nStations of them are used
 MAX_STATIONS = 20
 
-#: physical bound of the wind and airwake inputs [m/s] (100 m/s = 194 kt: beyond any deck wind)
-MAX_WIND = 100.0
+#: physical bound of the wind and airwake inputs [m/s] (100 m/s = 194 kt: beyond any deck wind),
+#: the library's (droopstop.rotor) too
+MAX_WIND = _ROTOR_MAX_WIND
 
 #: an angle strictly between -pi/2 and pi/2
 _ANGLE = dict(lo=-math.pi / 2, hi=math.pi / 2, lo_open=True, hi_open=True)

@@ -331,6 +331,7 @@ class _Ctx(ctypes.Structure):
     """ds_step_ctx's context (step.c): the held inputs u (9) and the unit's fixed buffers."""
 
     _fields_ = [("u", ctypes.c_double * 9), ("vz", _D), ("out", _D), ("books", _D), ("work", _D)]
+    _fields_ += [("bounds", ctypes.c_double * 4)]
 
 
 class _Run(ctypes.Structure):
@@ -396,6 +397,12 @@ class KernelStep:
         self._ctx = _Ctx(vz=ctypes.addressof(self._vz), out=ctypes.addressof(self._out))
         self._ctx.books = ctypes.addressof(self._books)
         self._ctx_addr = ctypes.addressof(self._ctx)
+        # the inputs' bounds (droopstop.rotor: the reference refuses an interval outside them, and
+        # ds_step_ctx declines it): Omega <= MAX_SPEED_RATIO NR, |pitch|, |wind|, |airwake|
+        from ..rotor import MAX_PITCH, MAX_SPEED_RATIO, MAX_WIND
+
+        self._bounds = (MAX_SPEED_RATIO * run.nominal_speed, MAX_PITCH, MAX_WIND, MAX_WIND)
+        self._ctx.bounds[:] = self._bounds
         self._u = self._ctx.u
         self._call = lib.ds_step_ctx
         self._band = (None, None, 0.0, 0.0)  # (config, schedule, lo, hi): see _stop_band
@@ -592,7 +599,12 @@ class KernelStep:
         if solver.status_flag != RUNNING or solver._work_end is not None or solver.loads.active:
             return False
         run = self.run
-        omega = float(inp.omega)
+        try:
+            omega = float(inp.omega)
+        except (TypeError, ValueError, AttributeError, OverflowError):
+            return False  # (not a number, not a RotorInputs: the reference path reports it)
+        if not 0.0 <= omega <= self._bounds[0]:
+            return False  # (out of range, or NaN: the reference path reports it)
         old = self.system.config
         schedule, nominal = run.schedule, run.nominal_speed
         band = self._band
@@ -644,10 +656,12 @@ class KernelStep:
                     return False  # the reference path reports it
                 self._vz[:] = values
                 self._vz_scalar = None
-        pitch, wind = inp.pitch, inp.wind
-        try:  # (cos psi, sin psi and theta_0 at psi: ds_step_ctx, as BladeAero.load)
-            self._u[:] = (omega, rest, run.psi, pitch[0], pitch[1], pitch[2], wind[0], wind[1], 0.0)
-        except (TypeError, IndexError, ValueError):
+        try:  # (cos psi, sin psi and theta_0 at psi: ds_step_ctx, as BladeAero.load; three
+            # angles and two velocities exactly, numbers in their bounds: ds_step_ctx checks them)
+            p0, p1, p2 = inp.pitch
+            w0, w1 = inp.wind
+            self._u[:] = (omega, rest, run.psi, p0, p1, p2, w0, w1, 0.0)
+        except (TypeError, IndexError, ValueError, OverflowError):
             return False  # the reference path reports it
         if same:
             return self._take(t0, t_end, n0, h, omega, has_load)
@@ -749,8 +763,9 @@ class KernelStep:
         scalar = True  # every airwake one float (a library run's still air, a uniform gust)
         for inp in inputs:
             try:
-                pitch, wind = inp.pitch, inp.wind
-                head = (float(inp.omega), pitch[0], pitch[1], pitch[2], wind[0], wind[1])
+                p0, p1, p2 = inp.pitch
+                w0, w1 = inp.wind
+                head = (float(inp.omega), p0, p1, p2, w0, w1)
                 if ns:
                     vz = inp.vz
                     if type(vz) is not float:

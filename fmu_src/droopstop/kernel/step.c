@@ -526,12 +526,21 @@ typedef struct {
     double u[9];
     const double *vz;
     double *out, *books, *work;
+    double bounds[4]; /* the inputs' bounds (droopstop.rotor): Omega_max, |theta|, |V|, |V_z| */
 } ds_ctx;
 
 int ds_step_ctx(const ds_plan *p, const double *z0, double *z1, const ds_ctx *c, int m)
 {
-    const double *u = c->u;
+    const double *u = c->u, *b = c->bounds;
     double in[8];
+    /* inputs outside their bounds (or NaN) are declined: the reference refuses the interval, naming
+     * the value (RotorRun.configure) */
+    if (!(u[0] >= 0.0 && u[0] <= b[0])) return -1;
+    if (!(fabs(u[3]) <= b[1] && fabs(u[4]) <= b[1] && fabs(u[5]) <= b[1])) return -1;
+    if (!(fabs(u[6]) <= b[2] && fabs(u[7]) <= b[2])) return -1;
+    if (p->has_aero)
+        for (int i = 0; i < p->ns; i++)
+            if (!(fabs(c->vz[i]) <= b[3])) return -1;
     const double cps = cos(u[2]), sps = sin(u[2]);
     in[0] = u[0];
     in[1] = u[1];
