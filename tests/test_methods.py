@@ -159,3 +159,25 @@ def test_the_load_capability_comes_from_the_class(model_blade_model):
     assert simulate_drop(model_blade_model.blade, 2.6 * DEG, "swap_on", 4, loads=callable_load, **kw).ok
     with pytest.raises(ValueError, match="the exact method needs piecewise-linear loads"):
         simulate_drop(model_blade_model.blade, 2.6 * DEG, "exact", 4, loads=callable_load, **kw)
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_results_do_not_depend_on_the_blas_thread_count(threads):
+    """A build and a run give the same bits on one BLAS thread and on several (droopstop.threads:
+    build_unit's eigenproblems, whose eigenvectors OpenBLAS rounds differently on two threads than
+    on one, and every step on one thread), so that a result does not depend on the machine's core
+    count or OPENBLAS_NUM_THREADS.  The stored digests are computed that way."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from droopstop.drop import simulate_drop
+    from droopstop.presets import model_blade
+    from droopstop.units import DEG
+
+    def run():
+        r = simulate_drop(model_blade(), 9.7 * DEG, "swap_off", 6, "modal", t_end=0.3, output_dt=1e-3)
+        return [np.asarray(getattr(r, k)).tobytes() for k in ("hinge_angle", "tip_deflection", "stop_moment")]
+
+    with threadpoolctl.threadpool_limits(limits=1, user_api="blas"):
+        one = run()
+    with threadpoolctl.threadpool_limits(limits=threads, user_api="blas"):
+        many = run()
+    assert one == many

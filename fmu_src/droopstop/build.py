@@ -24,6 +24,7 @@ from .dynamics import DROOP, FREE, ImpactSystem
 from .methods import METHODS, get_method
 from .model import BladeModel
 from .solvers.base import ImpactSolver
+from .threads import single
 
 __all__ = ["Unit", "build_unit", "make_solver", "initial_state", "GAUGES_X_OVER_L", "DEFAULT_MODES", "INITIAL_MODES"]
 
@@ -131,22 +132,26 @@ def build_unit(
     gauges = np.asarray(gauges_x_over_L, float)
     if gauges.ndim != 1 or not np.all(np.isfinite(gauges)) or np.any((gauges < 0) | (gauges > 1)):
         raise ValueError(f"gauges_x_over_L must be stations in [0, 1], got {gauges.tolist()!r}")
-    if model is None:
-        model = BladeModel(blade, n_elements)
-    elif model.blade is not blade:
-        raise ValueError("model must be a BladeModel of the given blade")
-    nm = scheme.default_modes if n_modes is None else n_modes
-    if nm is not None and (isinstance(nm, bool) or int(nm) != nm or not 1 <= nm <= model.n_dof):
-        raise ValueError(
-            f"n_modes = {n_modes!r} is out of range; allowed [1, {model.n_dof}] (the DOFs of "
-            f"{model.mesh.n_elements} elements)"
-        )
-    system = ImpactSystem(model, method, nm, damping, gauges * blade.length, flap_stop)
-    w0, v0 = initial_state(model, beta0)
-    status0 = FREE if initial == "drop" else DROOP
-    solver = make_solver(system, w0, v0, status0, t0, dt, loads)
-    if initial == "rest":
-        solver.settle()  # the equilibrium of the method's own discretisation, not a projection
+    # one BLAS thread for the model's small eigenproblems and factorisations (droopstop.threads:
+    # measured, the hinged blade's 49 x 49 eigh took 8 ms on two threads with the other core
+    # busy, 0.5 ms on one)
+    with single():
+        if model is None:
+            model = BladeModel(blade, n_elements)
+        elif model.blade is not blade:
+            raise ValueError("model must be a BladeModel of the given blade")
+        nm = scheme.default_modes if n_modes is None else n_modes
+        if nm is not None and (isinstance(nm, bool) or int(nm) != nm or not 1 <= nm <= model.n_dof):
+            raise ValueError(
+                f"n_modes = {n_modes!r} is out of range; allowed [1, {model.n_dof}] (the DOFs of "
+                f"{model.mesh.n_elements} elements)"
+            )
+        system = ImpactSystem(model, method, nm, damping, gauges * blade.length, flap_stop)
+        w0, v0 = initial_state(model, beta0)
+        status0 = FREE if initial == "drop" else DROOP
+        solver = make_solver(system, w0, v0, status0, t0, dt, loads)
+        if initial == "rest":
+            solver.settle()  # the equilibrium of the method's own discretisation, not a projection
     blade_aero = None
     if aero is not None:
         kw = dict(aero)
