@@ -708,8 +708,16 @@ class KernelStep:
         has_load = last[2]
         if not has_load and solver.f_held is not None:
             return None
-        width = 6 + self._ns
         run = self.run
+        # a first interval on a new rotor-speed level (or out of bounds), where ds_run would stop at
+        # once: step() takes it, without the call's setting up (a run-up meets one per level)
+        omega = table.item(row0, 0)
+        if not 0.0 <= omega <= self._bounds[0]:
+            return None
+        q = run.resolution * run.nominal_speed
+        if (omega if q == 0 else round(omega / q) * q) != config.omega:
+            return None
+        width = 6 + self._ns
         band = self._band
         if band[0] is not config or band[1] is not run.schedule:
             band = self._band = _stop_band(config, run.schedule)
