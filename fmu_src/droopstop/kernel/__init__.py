@@ -79,7 +79,7 @@ __all__ = [
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 14
+VERSION = 15
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike;
 #: loops unrolled (the short products of a step: ds_step 13.6 -> 12.6 ms in an engagement, the
 #: same operations in the same order, so the same numbers)
@@ -125,6 +125,7 @@ class _Plan(ctypes.Structure):
         + [("reaction_load", _D)]
         + [(k, _D) for k in ("G", "g", "rrow")]
         + [(k, ctypes.c_double) for k in ("w2", "oGo", "roff")]
+        + [(k, ctypes.c_int) for k in ("ld_N", "ld_ns", "ld_L")]
     )
 
 
@@ -448,14 +449,16 @@ class KernelStep:
         N = self.model.n_dof
         # the outputs' operators of the parked rotor and what a rotor speed adds (step.c)
         ops = self.system.static_output_ops(ph)
-        arrays = {"T": ph.T, "o": ph.o, "L": ops["L"], "off": ops["off"], "G": ops["G"], "g": ops["g"]}
+        # (the row-stacked operators transposed and padded for step.c's lane routines)
+        arrays = {"T": _lanes(ph.T.T), "o": ph.o, "L": _lanes(ops["L"]), "off": ops["off"], "G": _lanes(ops["G"])}
+        arrays["g"] = ops["g"]
         if has_load:
             KG = self.model.K_G
-            arrays["KGT"], arrays["KGo"] = KG @ ph.T, KG @ ph.o
+            arrays["KGT"], arrays["KGo"] = _lanes(KG @ ph.T), KG @ ph.o
             aero = self.aero
             if aero is not None:
-                arrays["ST"], arrays["S1T"] = aero.S @ ph.T, aero.S1 @ ph.T
-                arrays["S1o"], arrays["STdr"] = aero.S1 @ ph.o, aero.ST_dr
+                arrays["ST"], arrays["S1T"] = _lanes(aero.S @ ph.T), _lanes(aero.S1 @ ph.T)
+                arrays["S1o"], arrays["STdr"] = aero.S1 @ ph.o, _lanes(aero.ST_dr)
                 arrays["radii"], arrays["twist_shape"] = aero.radii, aero.twist_shape
         rows = [ev.load_row if ev.load_row is not None else np.zeros(N) for ev in ph.events] or [np.zeros(N)]
         arrays["lrow"] = np.vstack(rows)
@@ -467,6 +470,11 @@ class KernelStep:
         buf, fields = _pack(arrays)
         ints = {k: _c(v, np.intc) for k, v in flags.items()}
         fields.update({k: _ptr(a) for k, a in ints.items()})
+        L = ops["L"]
+        fields.update(ld_N=N + N % 2, ld_L=len(L) + len(L) % 2)
+        if has_load and self.aero is not None:
+            ns = self.aero.n_stations
+            fields["ld_ns"] = ns + ns % 2
         got = self._statics[key] = {"fields": fields, "_keep": (ph.T, ph.o, buf, ints)}
         return got
 

@@ -35,7 +35,7 @@
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 14
+#define DS_KERNEL_VERSION 15
 
 typedef struct {
     /* sizes */
@@ -50,16 +50,16 @@ typedef struct {
     const double *C;    /* n x n */
     const double *K;    /* n x n */
     const double *Minv; /* n x n or NULL */
-    const double *T;    /* N x n */
+    const double *T;    /* N x na: T, its columns padded to an even count (lanes_sum1) */
     const double *o;    /* N */
     /* held load: rest of the centrifugal stiffness */
-    const double *KGT;  /* N x n: K_G T */
+    const double *KGT;  /* n x ld_N: K_G T, transposed (lanes_dot4) */
     const double *KGo;  /* N: K_G o */
     /* aerodynamics */
-    const double *ST;   /* ns x n: S T (displacement rows at the stations, in x) */
-    const double *S1T;  /* ns x n */
+    const double *ST;   /* n x ld_ns: S T (displacement rows at the stations, in x), transposed */
+    const double *S1T;  /* n x ld_ns: S1 T, transposed */
     const double *S1o;  /* ns */
-    const double *STdr; /* N x ns */
+    const double *STdr; /* ns x ld_N: the stations' load rows (N x ns), transposed */
     const double *radii, *twist_shape; /* ns */
     double q_factor, twist, lift_slope, cd0, drag_rise, sin_stall, sin_hi, plate_normal;
     /* one Newmark step of size h: z1 = A z0 + c + B g; of A its acceleration rows only (the other
@@ -82,7 +82,7 @@ typedef struct {
     const int *falling, *inside, *loaded; /* n_ev */
     const double *lrow; /* n_ev x N: the load rows of loaded gaps */
     /* outputs */
-    const double *L;    /* (nl + 2n) x 2n, of the parked rotor (ImpactSystem.static_output_ops) */
+    const double *L;    /* 2n x ld_L: the (nl + 2n) x 2n rows of the parked rotor (ImpactSystem.static_output_ops), transposed */
     const double *off;  /* nl */
     double oKo, stop_angle, K_beta;
     const double *reaction_load; /* N or NULL */
@@ -90,8 +90,9 @@ typedef struct {
      * Omega_q^2 times G = T^T K_G T (n x n) in the elastic energy's quadratic form, g = T^T K_G o (n)
      * in its linear row, oGo = o . K_G o in its constant; and the stop moment from the equations
      * (stop_kind 2) as the level's own row rrow (n) and offset roff */
-    const double *G, *g, *rrow;
+    const double *G, *g, *rrow; /* G: n x na, transposed (lanes_dot4) */
     double w2, oGo, roff;
+    int ld_N, ld_ns, ld_L; /* N, ns and nl + 2n rounded up to even: the transposed rows' strides */
 } ds_plan;
 
 int ds_kernel_version(void) { return DS_KERNEL_VERSION; }
@@ -117,21 +118,28 @@ static inline double dot(const double *a, const double *b, int n)
  * block.  Each lane makes exactly the operations of the scalar routine it replaces, in its order
  * (no contraction, -ffp-contract=off): the same sums to the bit.
  *
- * lanes_dot4: y[i] = dot(row i, z, len) + add[i] for rows i < rows, from Rt (len x ld: Rt[j ld + i]
- * = row i's entry j, ld even >= rows, the pad lane's entries finite): dot's four partial sums s0..s3
- * (s_{j mod 4}, the remainder into s0) and its (s0 + s1) + (s2 + s3). */
+ * lanes_dot4: y[i] = dot(row i, z, len) + add[i] (add NULL: no addition) for rows i < rows, from Rt
+ * (len x ld: Rt[j ld + i] = row i's entry j, ld even >= rows, the pad lane's entries finite): dot's
+ * four partial sums s0..s3 (s_{j mod 4}, the remainder into s0) and its (s0 + s1) + (s2 + s3).  y may
+ * be add (in place). */
 #if (defined(__GNUC__) || defined(__clang__)) && !defined(DS_SCALAR) /* (-DDS_SCALAR: the scalar form) */
 typedef double ds_v2 __attribute__((vector_size(16)));
 typedef double ds_v2u __attribute__((vector_size(16), aligned(8), may_alias)); /* (loads at any 8-byte address) */
 #define LD2(p) (*(const ds_v2u *)(p))
+#define DS_INLINE static inline __attribute__((always_inline))
 
-static void put_rows(double *y, const double *add, int i, int rows, ds_v2 t)
+DS_INLINE void put_rows(double *y, const double *add, int i, int rows, ds_v2 t)
 {
-    y[i] = t[0] + add[i];
-    if (i + 1 < rows) y[i + 1] = t[1] + add[i + 1];
+    if (add) { /* (dot + add, which is add + dot: IEEE addition commutes) */
+        y[i] = t[0] + add[i];
+        if (i + 1 < rows) y[i + 1] = t[1] + add[i + 1];
+    } else {
+        y[i] = t[0];
+        if (i + 1 < rows) y[i + 1] = t[1];
+    }
 }
 
-static void lanes_dot4(const double *Rt, int ld, int rows, const double *z, int len, const double *add, double *y)
+DS_INLINE void lanes_dot4(const double *Rt, int ld, int rows, const double *z, int len, const double *add, double *y)
 {
     const ds_v2 zero = {0.0, 0.0};
     int i = 0;
@@ -196,6 +204,24 @@ static double lanes_squares(const double *LtT, int ld, int rows, const double *v
     }
     return d;
 }
+
+/* y[i] = sum_j Rt[j ld + i] z[j] for i < rows, each from 0.0 in the order of j (one accumulator) */
+static void lanes_sum1(const double *Rt, int ld, int rows, const double *z, int len, double *y)
+{
+    const ds_v2 zero = {0.0, 0.0};
+    for (int i = 0; i < rows; i += 4) {
+        ds_v2 u = zero, w = zero;
+        const double *r = Rt + i;
+        const int two = i + 2 < rows;
+        for (int j = 0; j < len; j++, r += ld) {
+            ds_v2 zj = {z[j], z[j]};
+            u += LD2(r) * zj;
+            if (two) w += LD2(r + 2) * zj;
+        }
+        put_rows(y, NULL, i, rows, u);
+        if (two) put_rows(y, NULL, i + 2, rows, w);
+    }
+}
 #else
 static void lanes_dot4(const double *Rt, int ld, int rows, const double *z, int len, const double *add, double *y)
 {
@@ -209,7 +235,16 @@ static void lanes_dot4(const double *Rt, int ld, int rows, const double *z, int 
             s3 += Rt[(long)(j + 3) * ld + i] * z[j + 3];
         }
         for (; j < len; j++) s0 += Rt[(long)j * ld + i] * z[j];
-        y[i] = ((s0 + s1) + (s2 + s3)) + add[i];
+        y[i] = add ? ((s0 + s1) + (s2 + s3)) + add[i] : (s0 + s1) + (s2 + s3);
+    }
+}
+
+static void lanes_sum1(const double *Rt, int ld, int rows, const double *z, int len, double *y)
+{
+    for (int i = 0; i < rows; i++) {
+        double u = 0.0;
+        for (int j = 0; j < len; j++) u += Rt[(long)j * ld + i] * z[j];
+        y[i] = u;
     }
 }
 
@@ -289,12 +324,7 @@ static int may_hit(double gp, double dp, double g, double d, double h, int falli
 /* the generalised load g = T^T f (n) of a physical load f (N) */
 static void generalised(const ds_plan *p, const double *f, double *g)
 {
-    const int n = p->n, N = p->N;
-    for (int j = 0; j < n; j++) {
-        double s = 0.0;
-        for (int k = 0; k < N; k++) s += p->T[(long)k * n + j] * f[k];
-        g[j] = s;
-    }
+    lanes_sum1(p->T, p->na, p->n, f, p->N, g); /* g[j] = sum_k T[k][j] f[k], from 0.0 in k's order */
 }
 
 /* the held load f (N) and its generalised g (n) at the state x, v (droopstop.rotor.RotorRun.configure) */
@@ -304,8 +334,10 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
     const int n = p->n, N = p->N, ns = p->ns;
     const double omega = in[0], rest = in[1], cps = in[2], sps = in[3], vx = in[4], vy = in[5], theta0 = in[6];
     for (int k = 0; k < N; k++) f[k] = 0.0;
-    if (rest != 0.0)
-        for (int k = 0; k < N; k++) f[k] = -rest * (p->KGo[k] + dot(p->KGT + (long)k * n, x, n));
+    if (rest != 0.0) {
+        lanes_dot4(p->KGT, p->ld_N, N, x, n, p->KGo, f); /* KGo[k] + (K_G T)_k . x */
+        for (int k = 0; k < N; k++) f[k] = -rest * f[k];
+    }
     if (p->has_aero) {
         const double ur = vx * cps + vy * sps, uc = vx * sps - vy * cps;
         double st = sin(theta0), ct = cos(theta0);
@@ -313,10 +345,13 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
         double *sa = work_ns + ns, *ca = work_ns + 2 * ns, *cphi = work_ns + 3 * ns, *sphi = work_ns + 4 * ns;
         double *u2s = work_ns + 5 * ns;
         double smax = 0.0;
+        double sv[ns + 1], s1x[ns + 1]; /* (S T)_i . v, S1o_i + (S1 T)_i . x */
+        lanes_dot4(p->ST, p->ld_ns, ns, v, n, NULL, sv);
+        if (ur != 0.0) lanes_dot4(p->S1T, p->ld_ns, ns, x, n, p->S1o, s1x);
         for (int i = 0; i < ns; i++) {
             double ut = omega * p->radii[i] + uc;
-            double up = vz[i] - dot(p->ST + (long)i * n, v, n);
-            if (ur != 0.0) up -= ur * (p->S1o[i] + dot(p->S1T + (long)i * n, x, n));
+            double up = vz[i] - sv[i];
+            if (ur != 0.0) up -= ur * s1x[i];
             double u2 = ut * ut + up * up, u = sqrt(u2);
             double inv = 1.0 / (u > 0.0 ? u : 1.0);
             cphi[i] = ut * inv;
@@ -345,7 +380,7 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
             }
             Fz[i] = p->q_factor * u2s[i] * (cl * cphi[i] + cd * sphi[i]);
         }
-        for (int k = 0; k < N; k++) f[k] += dot(p->STdr + (long)k * ns, Fz, ns);
+        lanes_dot4(p->STdr, p->ld_N, N, Fz, ns, f, f); /* f[k] + (S_dr^T)_k . F_z */
     }
     generalised(p, f, g);
 }
@@ -483,13 +518,16 @@ int ds_step(const ds_plan *p, const double *z0, const double *in, const double *
     const int nl = p->nl, ng = p->ng;
     double cols[64], q[2] = {0.0, 0.0};
     if (nl > 64) return -1;
-    for (int i = 0; i < nl; i++) cols[i] = dot(p->L + (long)i * 2 * n, zn, 2 * n) + p->off[i];
+    double yl[nl + 2 * n + 1]; /* the rows of L applied to [x1, v1] */
+    lanes_dot4(p->L, p->ld_L, nl + 2 * n, zn, 2 * n, NULL, yl);
+    for (int i = 0; i < nl; i++) cols[i] = yl[i] + p->off[i];
     for (int c = 0; c < 2; c++)
-        for (int i = 0; i < n; i++) q[c] += zn[c * n + i] * dot(p->L + (long)(nl + c * n + i) * 2 * n, zn, 2 * n);
+        for (int i = 0; i < n; i++) q[c] += zn[c * n + i] * yl[nl + c * n + i];
     double oKo = p->oKo;
     if (p->G) {
-        double qg = 0.0;
-        for (int i = 0; i < n; i++) qg += zn[i] * dot(p->G + (long)i * n, zn, n);
+        double qg = 0.0, yg[n + 1];
+        lanes_dot4(p->G, p->na, n, zn, n, NULL, yg);
+        for (int i = 0; i < n; i++) qg += zn[i] * yg[i];
         q[0] += p->w2 * qg;
         cols[3 + ng] += p->w2 * dot(p->g, zn, n);
         oKo += p->w2 * p->oGo;
