@@ -121,7 +121,7 @@ class StopSchedule:
         return droop, flap
 
 
-@dataclass
+@dataclass(slots=True)  # (slots: made and read once per interval, a third faster than a dict's)
 class RotorInputs:
     """Inputs held over an interval: rotor speed [rad/s], pitch (theta_0, theta_1c, theta_1s) [rad],
     wind (V_x, V_y) [m/s] in the hub frame, airwake vertical velocity at the stations [m/s]."""
