@@ -159,11 +159,16 @@ def input_table():
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument(
+        "--warmup", type=int, default=1, help="untimed rounds of every run first (a process's first calls: bench_first_run)"
+    )
     ap.add_argument("--methods", default="swap_on,swap_off")
     ap.add_argument("--write", action="store_true", help="write the table into benchmarks/RESULTS.md")
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error(f"--repeats must be >= 1, got {args.repeats}")
+    if args.warmup < 0:
+        ap.error(f"--warmup must be >= 0, got {args.warmup}")
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     install_exit_fix()
     from fmpy import extract, read_model_description
@@ -213,7 +218,7 @@ def main(argv=None) -> int:
                 "floor_physics": lambda m=method: floor_physics(m),
             }
             times = {k: [] for k in runs}
-            for _ in range(args.repeats):
+            for rnd in range(args.warmup + args.repeats):
                 for key, fn in runs.items():
                     with_kernel(not key.endswith("_ref"))
                     if key == "core_warm":
@@ -222,7 +227,8 @@ def main(argv=None) -> int:
                         shared.clear()  # a cold start: every operator built in the run
                     tic = time.perf_counter()
                     fn()
-                    times[key].append(time.perf_counter() - tic)
+                    if rnd >= args.warmup:
+                        times[key].append(time.perf_counter() - tic)
             with_kernel(True)
             med = {k: statistics.median(v) for k, v in times.items()}
             best = {k: min(v) for k, v in times.items()}
@@ -231,7 +237,7 @@ def main(argv=None) -> int:
             rows.append((method, med, best, contacts, float(h["tip_deflection"].min())))
     lines = [
         f"## bench_engage ({time.strftime('%Y-%m-%d')}, {machine()}, "
-        f"median (best) of {args.repeats}, load average {os.getloadavg()[0]:.2f} at the start)",
+        f"median (best) of {args.repeats} after {args.warmup} untimed round(s), load average {os.getloadavg()[0]:.2f} at the start)",
         "",
         f"15 s H-46 engagement of one blade: 0 -> 30 %NR ({0.30 * NR:.2f} rad/s), 40 kt headwind, 3 deg collective, "
         f"{15} aerodynamic stations, 5 ms communication step (3000 steps).  x RT = 15 s / wall time (median).  "
