@@ -160,7 +160,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument(
-        "--warmup", type=int, default=1, help="untimed rounds of every run first (a process's first calls: bench_first_run)"
+        "--warmup", type=int, default=1, help="untimed rounds of every run first (first calls: bench_first_run)"
     )
     ap.add_argument("--methods", default="swap_on,swap_off")
     ap.add_argument("--write", action="store_true", help="write the table into benchmarks/RESULTS.md")
@@ -237,7 +237,8 @@ def main(argv=None) -> int:
             rows.append((method, med, best, contacts, float(h["tip_deflection"].min())))
     lines = [
         f"## bench_engage ({time.strftime('%Y-%m-%d')}, {machine()}, "
-        f"median (best) of {args.repeats} after {args.warmup} untimed round(s), load average {os.getloadavg()[0]:.2f} at the start)",
+        f"median (best) of {args.repeats} after {args.warmup} untimed round(s), "
+        f"load average {os.getloadavg()[0]:.2f} at the start)",
         "",
         f"15 s H-46 engagement of one blade: 0 -> 30 %NR ({0.30 * NR:.2f} rad/s), 40 kt headwind, 3 deg collective, "
         f"{15} aerodynamic stations, 5 ms communication step (3000 steps).  x RT = 15 s / wall time (median).  "
