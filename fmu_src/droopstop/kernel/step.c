@@ -182,7 +182,9 @@ DS_INLINE void lanes_dot4(const double *Rt, int ld, int rows, const double *z, i
 }
 
 /* sum_q (sum_i Lq[i] v[i])^2 + d, each inner sum from 0.0 in the order of i (one accumulator, as
- * the damping loop's u), the squares added to d in the order of q; from LtT (n x ld: LtT[i ld + q]) */
+ * the damping loop's u), the squares added to d in the order of q; from LtT (n x ld: LtT[i ld + q]).
+ * (lanes_sum1's loop with the squares fused in: lanes_sum1 into an array, then the squares, is the
+ * same sum in 1.5 % more instructions of an engagement, at every internal step) */
 static double lanes_squares(const double *LtT, int ld, int rows, const double *v, int n, double d)
 {
     const ds_v2 zero = {0.0, 0.0};
