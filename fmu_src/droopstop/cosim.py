@@ -37,7 +37,7 @@ from .kernel import RECORD
 from .kernel import status as kernel_status
 from .methods import METHODS, get_method
 from .presets import get_preset, rotor_defaults, stop_angles
-from .rotor import RotorInputs, RotorRun, StopSchedule
+from .rotor import MAX_SPEED_RATIO, RotorInputs, RotorRun, StopSchedule
 from .shared import store_for
 from .units import DEG
 from .variables import (  # noqa: F401 - the tables are re-exported (__all__)
@@ -391,9 +391,10 @@ class BladeCoSim:
             u = [float(x) for x in u]  # (each passed its check: a real number in its range)
         self._u = u
         omega = float(u[0])
-        if omega > 2.0 * self.nominal_speed:
+        top = MAX_SPEED_RATIO * self.nominal_speed
+        if omega > top:
             return (
-                f"input rotor.speed = {omega!r} rad/s is out of range; allowed [0, {2.0 * self.nominal_speed:.6g}] "
+                f"input rotor.speed = {omega!r} rad/s is out of range; allowed [0, {top:.6g}] "
                 f"rad/s (twice the nominal speed rotor.nominalSpeed = {self.nominal_speed:.6g} rad/s)"
             )
         scheme = self.system.scheme

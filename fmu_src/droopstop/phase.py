@@ -84,3 +84,10 @@ class Config(NamedTuple):
     omega: float = 0.0
     droop: bool = True
     flap: bool = True
+
+
+def speed_level(omega: float, q: float) -> float:
+    """The rotor-speed level Omega_q [rad/s] of a rotor speed ``omega`` [rad/s]: rounded to the
+    quantum ``q`` [rad/s] (half to even, as step.c's nearbyint; q = 0: ``omega`` itself), the
+    ``Config.omega`` of the interval (droopstop.rotor's module docstring)."""
+    return omega if q == 0 else round(omega / q) * q

@@ -54,7 +54,8 @@ import numpy as np
 
 from .build import Unit
 from .dynamics import Config
-from .kernel import RECORD
+from .kernel import RECORD, station_values
+from .phase import speed_level
 from .threads import single
 
 #: intervals whose inputs RotorRun.history evaluates ahead (see there)
@@ -179,15 +180,16 @@ def _numbers(name: str, value, k: int, bound: float, unit: str) -> tuple:
     return tuple(_number(name, x, -bound, bound, unit) for x in items)
 
 
-def _airwake(vz, ns: int) -> np.ndarray:
-    """The airwake ``vz`` [m/s] as numbers: () or (ns,) floats within MAX_WIND (numbers as float()
-    takes them, as the pitch and the wind are); ValueError naming the value and what is allowed
-    otherwise."""
-    try:
-        got = np.asarray(vz, dtype=float)
-    except (TypeError, ValueError):
-        got = None
-    if got is None or got.shape not in ((), (ns,)) or not (np.abs(got) <= MAX_WIND).all():
+def _airwake(vz, ns: int) -> list:
+    """The airwake ``vz`` [m/s] as its ns values at the stations (the compiled step's reading of it,
+    droopstop.kernel's station_values: one number or ns of them, as float() takes numbers), each
+    within MAX_WIND; ValueError naming the value and what is allowed otherwise."""
+    values = station_values(vz, ns)
+    if values is None or not all(-MAX_WIND <= x <= MAX_WIND for x in values):
+        try:
+            got = np.asarray(vz, dtype=float)
+        except (TypeError, ValueError):
+            got = None
         text = repr(vz)
         text = text if len(text) <= 160 else text[:157] + "..."
         shape = "" if got is None or got.ndim == 0 else f" (shape {got.shape})"
@@ -195,7 +197,7 @@ def _airwake(vz, ns: int) -> np.ndarray:
             f"airwake vz = {text}{shape} must be one number or {ns} numbers, one per station, "
             f"in [{-MAX_WIND:g}, {MAX_WIND:g}] m/s"
         )
-    return got
+    return values
 
 
 @dataclass
@@ -235,7 +237,7 @@ class RotorRun:
         wind = _numbers("wind (V_x, V_y)", inp.wind, 2, MAX_WIND, "m/s")
         droop, flap = self.schedule.next(self.unit.system.config, omega / self.nominal_speed)
         q = self.resolution * self.nominal_speed
-        omega_q = omega if q == 0 else round(omega / q) * q
+        omega_q = speed_level(omega, q)
         solver.set_config(Config(omega_q, droop, flap))
         rest = omega * omega - omega_q * omega_q
         if aero is None and rest == 0:

@@ -16,6 +16,7 @@ import numpy as np
 from .build import INITIAL_MODES
 from .methods import METHODS
 from .presets import PRESETS, stop_angles
+from .rotor import MAX_PITCH
 from .rotor import MAX_WIND as _ROTOR_MAX_WIND
 from .units import DEG
 
@@ -356,9 +357,9 @@ PARAM = {p.name: p for p in PARAMETERS}
 #: inputs: held over a communication step; the start values reproduce the drop test
 INPUTS = (
     InputSpec("rotor.speed", "rad/s", 0.0, 0.0, 1000.0, "rotor speed Omega (>= 0)"),
-    InputSpec("blade.pitch", "rad", 0.0, -math.pi / 2, math.pi / 2, "collective pitch theta_0"),
-    InputSpec("blade.cyclicCos", "rad", 0.0, -math.pi / 2, math.pi / 2, "cyclic pitch theta_1c (x cos psi)"),
-    InputSpec("blade.cyclicSin", "rad", 0.0, -math.pi / 2, math.pi / 2, "cyclic pitch theta_1s (x sin psi)"),
+    InputSpec("blade.pitch", "rad", 0.0, -MAX_PITCH, MAX_PITCH, "collective pitch theta_0"),
+    InputSpec("blade.cyclicCos", "rad", 0.0, -MAX_PITCH, MAX_PITCH, "cyclic pitch theta_1c (x cos psi)"),
+    InputSpec("blade.cyclicSin", "rad", 0.0, -MAX_PITCH, MAX_PITCH, "cyclic pitch theta_1s (x sin psi)"),
     InputSpec("wind.u", "m/s", 0.0, -MAX_WIND, MAX_WIND, "wind over the deck along hub x (aft; a headwind is > 0)"),
     InputSpec("wind.v", "m/s", 0.0, -MAX_WIND, MAX_WIND, "wind over the deck along hub y (towards psi = 90 deg)"),
 ) + tuple(

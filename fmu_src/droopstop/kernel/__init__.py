@@ -67,7 +67,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..phase import Config
+from ..phase import Config, speed_level
 from ..shared import lookup
 from ..solvers.base import RUNNING
 from ..threads import single
@@ -332,7 +332,7 @@ class _Ctx(ctypes.Structure):
     """ds_step_ctx's context (step.c): the held inputs u (9) and the unit's fixed buffers."""
 
     _fields_ = [("u", ctypes.c_double * 9), ("vz", _D), ("out", _D), ("books", _D), ("work", _D)]
-    _fields_ += [("bounds", ctypes.c_double * 4)]
+    _fields_.append(("bounds", ctypes.c_double * 4))  # the inputs' bounds (KernelStep.__init__)
 
 
 class _Run(ctypes.Structure):
@@ -351,11 +351,11 @@ class _Run(ctypes.Structure):
 RUN_COLUMNS = 12
 
 
-def _station_values(vz, ns: int) -> list | None:
-    """An airwake ``vz`` that is neither a list of ns values nor one float (an array, a numpy
-    scalar) as the list of its values at the ns stations, as KernelStep.step passes it to ds_step;
-    None where it is not numbers or its shape is neither one value nor ns (the reference path
-    reports it)."""
+def station_values(vz, ns: int) -> list | None:
+    """An airwake ``vz`` (one number, or ns of them: a list, an array, a numpy scalar) as the list
+    of its values at the ns stations, as KernelStep.step passes it to ds_step and the reference's
+    RotorRun.configure reads it; None where it is not numbers or its shape is neither one value nor
+    ns (the reference path reports it)."""
     try:
         vz = np.asarray(vz, float)
     except (TypeError, ValueError, OverflowError):
@@ -624,7 +624,7 @@ class KernelStep:
             if droop != old.droop or flap != old.flap:
                 return False  # the reference retracts or extends the stop (a release, an event)
         q = run.resolution * nominal
-        omega_q = omega if q == 0 else round(omega / q) * q
+        omega_q = speed_level(omega, q)
         rest = omega * omega - omega_q * omega_q
         has_load = self._has_aero or rest != 0
         if not has_load and solver.f_held is not None:
@@ -659,7 +659,7 @@ class KernelStep:
                     self._vz[:] = [vz] * ns
                     self._vz_scalar = vz
             else:
-                values = _station_values(vz, ns)
+                values = station_values(vz, ns)
                 if values is None:
                     return False  # the reference path reports it
                 self._vz[:] = values
@@ -723,7 +723,7 @@ class KernelStep:
         if not 0.0 <= omega <= self._bounds[0]:
             return None
         q = run.resolution * run.nominal_speed
-        if (omega if q == 0 else round(omega / q) * q) != config.omega:
+        if speed_level(omega, q) != config.omega:
             return None
         width = 6 + self._ns
         band = self._band
@@ -734,7 +734,7 @@ class KernelStep:
         r.work_limit = -1 if solver.work_limit is None else min(int(solver.work_limit), 2**31 - 1)
         r.k0, r.t0, r.dt, r.t_end = k0, t0, dt, t_end
         r.lo, r.hi, r.nominal = band[2], band[3], run.nominal_speed
-        r.q, r.omega_level, r.status = run.resolution * run.nominal_speed, config.omega, float(solver.contact)
+        r.q, r.omega_level, r.status = q, config.omega, float(solver.contact)
         r.dt_solver, r.h, r.t, r.psi = solver.dt, last[1], solver.t, run.psi
         r.diss, r.loss, r.work, r.n_steps = solver.dissipated, solver.impact_loss, solver.external_work, solver.n_steps
         rows = np.empty((count, RUN_COLUMNS))
@@ -786,7 +786,7 @@ class KernelStep:
                     vz = inp.vz
                     if type(vz) is not float:
                         if type(vz) is not list or len(vz) != ns:
-                            vz = _station_values(vz, ns)
+                            vz = station_values(vz, ns)
                             if vz is None:
                                 break
                         scalar = False

@@ -335,11 +335,11 @@ static void held_load(const ds_plan *p, const double *x, const double *v, const 
 {
     const int n = p->n, N = p->N, ns = p->ns;
     const double omega = in[0], rest = in[1], cps = in[2], sps = in[3], vx = in[4], vy = in[5], theta0 = in[6];
-    for (int k = 0; k < N; k++) f[k] = 0.0;
     if (rest != 0.0) {
         lanes_dot4(p->KGT, p->ld_N, N, x, n, p->KGo, f); /* KGo[k] + (K_G T)_k . x */
         for (int k = 0; k < N; k++) f[k] = -rest * f[k];
-    }
+    } else
+        for (int k = 0; k < N; k++) f[k] = 0.0;
     if (p->has_aero) {
         const double ur = vx * cps + vy * sps, uc = vx * sps - vy * cps;
         double st = sin(theta0), ct = cos(theta0);
