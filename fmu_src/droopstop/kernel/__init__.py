@@ -79,7 +79,7 @@ __all__ = [
 
 LOG = logging.getLogger("droopstop.kernel")
 SOURCE = Path(__file__).with_name("step.c")
-VERSION = 15
+VERSION = 16
 #: compiler flags: no contraction into fused multiply-adds, so that every machine rounds alike;
 #: loops unrolled (the short products of a step: ds_step 13.6 -> 12.6 ms in an engagement, the
 #: same operations in the same order, so the same numbers)
@@ -176,6 +176,9 @@ _STATE = {"lib": None, "tried": False, "why": "", "loc": None, "loc_tried": Fals
 def reset() -> None:
     """Forget the loaded kernel (the next :func:`load` looks again; for tests)."""
     _STATE.update(lib=None, tried=False, why="", loc=None, loc_tried=False, xscan=None, numpy_sums=None)
+    from . import exact  # (the exact method's run: made again from the new kernel)
+
+    exact.reset()
 
 
 def _open(path: Path):

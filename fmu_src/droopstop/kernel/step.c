@@ -32,10 +32,11 @@
  * The arithmetic is the reference's, in another order: results agree to round-off, amplified by
  * the impacts as any other change of order is (tests/test_kernel.py measures it).
  */
+#include <complex.h>
 #include <math.h>
 #include <string.h>
 
-#define DS_KERNEL_VERSION 15
+#define DS_KERNEL_VERSION 16
 
 typedef struct {
     /* sizes */
@@ -1609,6 +1610,770 @@ int ds_modal_rows(const ds_modal *M, int k, const double *s, const double *T1, c
         }
         D[r] = numpy_sum(dd, m);
         W[r] = numpy_sum(ww, m);
+    }
+    return 0;
+}
+
+/* ---------------------------------------------------------------------------------------------
+ * The exact method whole, compiled (ds_exact_run): ExactModalSolver.advance_through of a run without
+ * a load table, held load or work limit, with modes that are underdamped, overdamped or rigid and
+ * undamped, and no "inside the stop" rule (droopstop.solvers.exact; droopstop.kernel.ExactRun
+ * decides), in one call from output time to output time, event to event:
+ *
+ *   segment  ModalSolution.__init__'s coefficients of the closed form from (x0, v0, f0 = f, f1 = 0)
+ *   step     _step_impl's windows (anchored at the phase start, WINDOW_SAMPLES samples of the finest
+ *            spacing), each event's _search through _scan: the compiled window (ds_exact_scan,
+ *            certified) or the reference's own samples and candidates (_samples, _candidates,
+ *            hermite_extremum), _follow's subdivision (8 levels of 9 samples) and _refine
+ *            (droopstop.events.locate: scipy's brentq, then 80 nudges)
+ *   event    _close (the books of the segment from the rows at [0, s]), the switch (ds_switch, when
+ *            Python has verified it; else the call returns for Python's), _start_phase, the record
+ *   outputs  at each output time the state and books of point(): the rows at [0, t - tau]
+ *
+ * The reference's numbers, bit for bit: the same IEEE operations in the same order, numpy's BLAS
+ * for its "@" (dot1, matvec_rows), numpy's pairwise row sums (numpy_sum), and libm's exp, cos,
+ * sin, cexp, hypot and pow with numpy's complex product (x_cmul), which droopstop.kernel uses only
+ * where it has found them to be numpy's on this machine (ExactRun's self-test; else the reference
+ * runs).
+ * --------------------------------------------------------------------------------------------- */
+#define X_WINDOW 1024 /* exact.py's WINDOW_SAMPLES */
+#define X_MAXM 128
+#define X_NUDGES 80   /* droopstop.events.NUDGES */
+
+/* numpy's complex product here: 1 when it fuses (FMA: re = fma(ar, br, -(ai bi)), im = fma(ar, bi,
+ * ai br)), 0 when plain; set once by droopstop.kernel (ds_exact_configure) after its self-test */
+static int x_fused = 0;
+
+void ds_exact_configure(int fused) { x_fused = fused; }
+
+/* the complex number (re, im) exactly (re + I im would add 0 im to re: -0 + +0 is +0) */
+static double complex x_complex(double re, double im)
+{
+    double complex z;
+    memcpy(&z, (double[2]){re, im}, sizeof z);
+    return z;
+}
+
+static void x_cmul(double ar, double ai, double br, double bi, double *re, double *im)
+{
+    if (x_fused) {
+        *re = fma(ar, br, -(ai * bi));
+        *im = fma(ar, bi, ai * br);
+    } else {
+        *re = ar * br - ai * bi;
+        *im = ar * bi + ai * br;
+    }
+}
+
+/* the self-test's probes: fn 0 exp, 1 cos, 2 sin, 3 x**3, 4 x**4, 5 hypot(x, y), 6 cexp (re, im
+ * of x + i y; out 2n), 7 the complex product of (x, y) pairs (a = x[2k], x[2k+1]; b = y[...]) */
+void ds_exact_probe(int fn, const double *x, const double *y, int n, double *out)
+{
+    for (int k = 0; k < n; k++) {
+        switch (fn) {
+        case 0: out[k] = exp(x[k]); break;
+        case 1: out[k] = cos(x[k]); break;
+        case 2: out[k] = sin(x[k]); break;
+        case 3: out[k] = libm_pow(x[k], 3.0); break;
+        case 4: out[k] = libm_pow(x[k], 4.0); break;
+        case 5: out[k] = hypot(x[k], y[k]); break;
+        case 6: {
+            double complex z = cexp(x_complex(x[k], y[k]));
+            out[2 * k] = creal(z);
+            out[2 * k + 1] = cimag(z);
+            break;
+        }
+        default: x_cmul(x[2 * k], x[2 * k + 1], y[2 * k], y[2 * k + 1], out + 2 * k, out + 2 * k + 1);
+        }
+    }
+}
+
+typedef struct {
+    int m, simple, n_ev, nu, no, nr;
+    const int *iu, *io, *ir;           /* the modes of the underdamped, overdamped, rigid free */
+    const int *pos;                    /* m: omega > 0 */
+    const double *c, *wp2, *w2, *f;    /* m: 2 zeta omega, where(pos, omega, 1)^2, omega^2, the load */
+    const double *sig;                 /* m: c / 2 */
+    const double *wd, *w4;             /* nu: damped frequencies, omega^4 (ModalStructure) */
+    const double *r1, *r2, *r21, *r14, *r24; /* no */
+    const double *lre, *lim, *S, *W, *inv_w2; /* m (the one form): lambda, its -Re and Im, 1/omega^2 */
+    const double *const *E;            /* n_ev: the events' rows (their own arrays, see dot1) */
+    const double *eoff, *spacing;      /* n_ev: offsets; the search spacing [s] (_spacing) */
+    const int *falling, *target, *contact; /* n_ev: direction, the status after, 1 for a contact */
+    const ds_sw *const *sw;            /* n_ev: the switch (ds_switch) to the target, or NULL */
+    double horizon;                    /* the search window [s] (_horizon) */
+} ds_xphase;
+
+/* one segment: the closed form from tau (ModalSolution), its rows' operands (ds_modal) and per
+ * event the compiled scan's gap (ds_xscan), its g4 and g(0) */
+typedef struct {
+    const ds_xphase *ph;
+    int m, cubic;
+    double a_[X_MAXM], b[X_MAXM], m4[X_MAXM], q0[X_MAXM], v0[X_MAXM];
+    double uc[9 * X_MAXM], oc[9 * X_MAXM], rc[4 * X_MAXM], sp[12 * X_MAXM], en[4 * X_MAXM];
+    double rates[X_MAXM + X_MAXM], wdu[X_MAXM]; /* general: e^(rates s), cos/sin (wd s) */
+    double a0r[X_MAXM], a0i[X_MAXM], a1r[X_MAXM], a1i[X_MAXM]; /* the one form's amplitudes */
+    ds_modal M;
+    /* the compiled scan's terms (ModalSolution.terms, ExactScan.prepare) */
+    int nt, tmode[2 * X_MAXM];
+    double tlre[2 * X_MAXM], tlim[2 * X_MAXM], tar[2 * X_MAXM], tai[2 * X_MAXM], tbr[2 * X_MAXM], tbi[2 * X_MAXM];
+    double PP[7 * X_MAXM];
+} ds_xseg;
+
+typedef struct {
+    /* the solver's state, in and out */
+    int contact, n_contacts, n_releases;
+    double t, tau, searched, dissipated, impact_loss, external_work, last_contact;
+    long n_steps, n_samples, n_windows, n_uncertain; /* (the last two: the compiled scan's) */
+    double *x0, *v0;                   /* X_MAXM each: the phase start's state */
+    /* the output times' rows: t, status, diss, loss, work, n_contacts, last contact, x (mx), v (mx) */
+    int i, n_times, mx;
+    double *rows;
+    /* the events taken: t, the status before, the event's index, hinge rate, jump, 1 where the
+     * reference's time is a numpy scalar (6 each) */
+    int n_events, ev_cap;
+    double *events;
+    /* why the call returned: 0 every output time done, 1 an event for Python to switch and record
+     * (pending: its index; px, pv: x and v at it; the books closed, t its time; no switch compiled
+     * for it, or the events' buffer full), 2 the rest is the reference's (the state as of the
+     * step's start: a time it refuses, or a failure it raises or reports) */
+    int why, pending, t_np;            /* (t_np: the last event's time is a numpy scalar) */
+    double *px, *pv;                   /* X_MAXM each */
+} ds_xrun;
+
+typedef struct {
+    const ds_phase *fn;                /* BLAS and brentq */
+    const ds_xphase *const *phases;    /* by status */
+    int n_status;
+    ds_xrun *run;
+    ds_xseg seg;
+    double *work, *sw_work;            /* scratch: samples (see ds_exact_run); the switch's */
+    int key_ok, key_hit, key_ev;       /* the last window's (searched, w_end) and its first event */
+    double key_a, key_b, key_s;
+    int have_const[64];
+    double g4[64], g_start[64];
+    ds_xscan xs[64];
+    double xsbuf[64][8 * 2 * X_MAXM];
+    int xs_ok[64];
+    int fail;                          /* a reference exception (brentq's) or NaN: the rest is the reference's */
+    int ev;                            /* the event refined */
+    int r_np, key_np;                  /* the refined time is a numpy scalar in the reference (below) */
+} ds_xctx;
+
+/* ModalSolution.__init__, _point_plan, batch_operands and ExactModalSolver._batch's books (en) for
+ * the segment from q0, v0 with f0 = the phase's load, f1 = 0 */
+static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const double *v0)
+{
+    ds_xseg *g = &X->seg;
+    const int m = ph->m;
+    g->ph = ph;
+    g->m = m;
+    double u0[X_MAXM], ud0[X_MAXM], f1[X_MAXM];
+    for (int i = 0; i < m; i++) {
+        f1[i] = 0.0;
+        g->q0[i] = q0[i];
+        g->v0[i] = v0[i];
+        double b = f1[i] / ph->wp2[i], a = (ph->f[i] - ph->c[i] * b) / ph->wp2[i];
+        g->b[i] = ph->pos[i] ? b : 0.0;
+        g->a_[i] = ph->pos[i] ? a : 0.0;
+        u0[i] = q0[i] - g->a_[i];
+        ud0[i] = v0[i] - g->b[i];
+        g->m4[i] = 0.0;
+        g->en[i] = ph->f[i];
+        g->en[m + i] = f1[i];
+        g->en[2 * m + i] = ph->f[i] - ph->f[i];
+        g->en[3 * m + i] = ph->w2[i];
+    }
+    double A[X_MAXM], B[X_MAXM];
+    for (int j = 0; j < ph->nu; j++) {
+        const int i = ph->iu[j];
+        A[j] = u0[i];
+        B[j] = (ud0[i] + ph->sig[i] * u0[i]) / ph->wd[j];
+        g->m4[i] = ph->w4[j] * hypot(A[j], B[j]);
+    }
+    double Ao[X_MAXM], Bo[X_MAXM];
+    for (int j = 0; j < ph->no; j++) {
+        const int i = ph->io[j];
+        Bo[j] = (ud0[i] - ph->r1[j] * u0[i]) / ph->r21[j];
+        Ao[j] = u0[i] - Bo[j];
+        g->m4[i] = ph->r14[j] * fabs(u0[i] - Bo[j]) + ph->r24[j] * fabs(Bo[j]);
+    }
+    ds_modal *M = &g->M;
+    memset(M, 0, sizeof(*M));
+    M->m = m;
+    M->en = g->en;
+    double *P = g->PP; /* P (4 x m) then Pd (3 x m): the terms' polynomials */
+    for (int k = 0; k < 7 * m; k++) P[k] = 0.0;
+    if (ph->simple) {
+        double Af[X_MAXM], Bf[X_MAXM];
+        for (int i = 0; i < m; i++) Af[i] = Bf[i] = 0.0;
+        for (int j = 0; j < ph->nu; j++) {
+            const int i = ph->iu[j];
+            P[i] = g->a_[i];
+            P[m + i] = g->b[i];
+            Af[i] = A[j];
+            Bf[i] = B[j];
+        }
+        for (int j = 0; j < ph->nr; j++) {
+            const int i = ph->ir[j];
+            P[i] = q0[i];
+            P[m + i] = v0[i];
+            P[2 * m + i] = ph->f[i] / 2;
+            P[3 * m + i] = f1[i] / 6;
+        }
+        g->cubic = 0;
+        for (int k = 2 * m; k < 4 * m; k++) g->cubic |= P[k] != 0;
+        double *sp = g->sp;
+        for (int i = 0; i < m; i++) {
+            /* amp = (A - 1j B, (-S A + W B) - 1j (-S B - W A)) in numpy's complex arithmetic: 1j * y =
+             * (0 y - 1 0, 0 0 + 1 y) (the fused form gives the same), a float x the complex (x, +0) */
+            const double S = ph->S[i], W = ph->W[i], X1 = -S * Af[i] + W * Bf[i], Y1 = -S * Bf[i] - W * Af[i];
+            g->a0r[i] = Af[i] - (0.0 * Bf[i] - 0.0);
+            g->a0i[i] = 0.0 - (0.0 + Bf[i]);
+            g->a1r[i] = X1 - (0.0 * Y1 - 0.0);
+            g->a1i[i] = 0.0 - (0.0 + Y1);
+            const double p1 = P[m + i], p2 = P[2 * m + i], p3 = P[3 * m + i];
+            sp[i] = P[i];
+            sp[m + i] = p1;
+            sp[2 * m + i] = p2;
+            sp[3 * m + i] = p3;
+            sp[4 * m + i] = 2 * p2;
+            sp[5 * m + i] = 3 * p3;
+            sp[6 * m + i] = ph->c[i];
+            sp[7 * m + i] = X1 + ph->c[i] * Af[i]; /* ud0 + c u0 of the one form's u0 = A, u0' */
+            sp[8 * m + i] = ph->inv_w2[i];
+            sp[9 * m + i] = p1 / 2;
+            sp[10 * m + i] = p2 / 3;
+            sp[11 * m + i] = p3 / 4;
+            /* the terms: every mode */
+            g->tlre[i] = ph->lre[i];
+            g->tlim[i] = ph->lim[i];
+            g->tar[i] = g->a0r[i];
+            g->tai[i] = g->a0i[i];
+            g->tbr[i] = g->a1r[i];
+            g->tbi[i] = g->a1i[i];
+            g->tmode[i] = i;
+        }
+        g->nt = m;
+        M->simple = 1;
+        M->cubic = g->cubic;
+        M->sp = sp;
+    } else {
+        int t = 0;
+        for (int j = 0; j < ph->nu; j++) {
+            const int i = ph->iu[j];
+            const double sg = ph->sig[i], wd = ph->wd[j];
+            double *C = g->uc + 9 * j;
+            C[0] = g->a_[i];
+            C[1] = g->b[i];
+            C[2] = A[j];
+            C[3] = B[j];
+            C[4] = -sg * A[j] + wd * B[j];
+            C[5] = -sg * B[j] - wd * A[j];
+            C[6] = ph->c[i];
+            C[7] = ud0[i] + ph->c[i] * u0[i];
+            C[8] = ph->w2[i];
+            g->rates[j] = -sg;
+            g->wdu[j] = wd;
+            g->tlre[t] = -sg;
+            g->tlim[t] = wd;
+            g->tar[t] = A[j];
+            g->tai[t] = -B[j];
+            g->tbr[t] = C[4];
+            g->tbi[t] = -C[5];
+            g->tmode[t++] = i;
+        }
+        for (int j = 0; j < ph->no; j++) {
+            const int i = ph->io[j];
+            double *C = g->oc + 9 * j;
+            C[0] = g->a_[i];
+            C[1] = g->b[i];
+            C[2] = Ao[j];
+            C[3] = Bo[j];
+            C[4] = Ao[j] * ph->r1[j];
+            C[5] = Bo[j] * ph->r2[j];
+            C[6] = ph->c[i];
+            C[7] = ud0[i] + ph->c[i] * u0[i];
+            C[8] = ph->w2[i];
+            g->rates[ph->nu + j] = ph->r1[j];
+            g->rates[ph->nu + ph->no + j] = ph->r2[j];
+        }
+        for (int j = 0; j < ph->no; j++) {
+            const int i = ph->io[j];
+            g->tlre[t] = ph->r1[j];
+            g->tlim[t] = 0.0;
+            g->tar[t] = g->oc[9 * j + 2];
+            g->tai[t] = 0.0;
+            g->tbr[t] = g->oc[9 * j + 4];
+            g->tbi[t] = 0.0;
+            g->tmode[t++] = i;
+        }
+        for (int j = 0; j < ph->no; j++) {
+            const int i = ph->io[j];
+            g->tlre[t] = ph->r2[j];
+            g->tlim[t] = 0.0;
+            g->tar[t] = g->oc[9 * j + 3];
+            g->tai[t] = 0.0;
+            g->tbr[t] = g->oc[9 * j + 5];
+            g->tbi[t] = 0.0;
+            g->tmode[t++] = i;
+        }
+        g->nt = t;
+        for (int j = 0; j < ph->nu + ph->no; j++) {
+            const int i = j < ph->nu ? ph->iu[j] : ph->io[j - ph->nu];
+            P[i] = g->a_[i];
+            P[m + i] = g->b[i];
+        }
+        for (int j = 0; j < ph->nr; j++) {
+            const int i = ph->ir[j];
+            double *C = g->rc + 4 * j;
+            C[0] = q0[i];
+            C[1] = v0[i];
+            C[2] = ph->f[i];
+            C[3] = f1[i];
+            P[i] = q0[i];
+            P[m + i] = v0[i];
+            P[2 * m + i] = ph->f[i] / 2;
+            P[3 * m + i] = f1[i] / 6;
+        }
+        M->nu = ph->nu;
+        M->no = ph->no;
+        M->nr = ph->nr;
+        M->iu = ph->iu;
+        M->io = ph->io;
+        M->ir = ph->ir;
+        M->uc = g->uc;
+        M->oc = g->oc;
+        M->rc = g->rc;
+    }
+    for (int i = 0; i < m; i++) { /* Pd = P1, 2 P2, 3 P3 */
+        P[4 * m + i] = P[m + i];
+        P[5 * m + i] = 2 * P[2 * m + i];
+        P[6 * m + i] = 3 * P[3 * m + i];
+    }
+    for (int e = 0; e < ph->n_ev && e < 64; e++) X->have_const[e] = X->xs_ok[e] = 0;
+    X->key_ok = 0;
+}
+
+/* the rows of q, q' (k x m) and the books (k) at the times s (k; s[0] = 0 for the books): the values
+ * of ExactScan.rows (batch_values' functions by libm, then ds_modal_rows).  tv: scratch of
+ * k (2 m + nu + 2 no + 2) doubles */
+static void x_rows(ds_xctx *X, int k, const double *s, double *Q, double *V, double *D, double *Wk, double *tv)
+{
+    ds_xseg *g = &X->seg;
+    const ds_xphase *ph = g->ph;
+    const int m = g->m;
+    double *T1 = tv, *T2, *T3 = NULL, *S3 = NULL, *S4 = NULL;
+    if (ph->simple) {
+        T2 = T1 + (long)k * m;
+        for (int r = 0; r < k; r++)
+            for (int i = 0; i < m; i++) {
+                double zr, zi, ur, ui;
+                x_cmul(ph->lre[i], ph->lim[i], s[r], 0.0, &zr, &zi); /* lambda * s */
+                double complex z = cexp(x_complex(zr, zi));
+                x_cmul(g->a0r[i], g->a0i[i], creal(z), cimag(z), &ur, &ui);
+                T1[(long)r * m + i] = ur;
+                x_cmul(g->a1r[i], g->a1i[i], creal(z), cimag(z), &ur, &ui);
+                T2[(long)r * m + i] = ur;
+            }
+    } else {
+        const int ne = ph->nu + 2 * ph->no, nu = ph->nu;
+        T2 = T1 + (long)k * ne;
+        T3 = T2 + (long)k * nu;
+        S3 = T3 + (long)k * nu;
+        S4 = S3 + k;
+        for (int r = 0; r < k; r++) {
+            for (int j = 0; j < ne; j++) T1[(long)r * ne + j] = exp(g->rates[j] * s[r]);
+            for (int j = 0; j < nu; j++) {
+                double w = g->wdu[j] * s[r];
+                T2[(long)r * nu + j] = cos(w);
+                T3[(long)r * nu + j] = sin(w);
+            }
+            if (ph->nr) {
+                S3[r] = libm_pow(s[r], 3.0);
+                S4[r] = libm_pow(s[r], 4.0);
+            }
+        }
+    }
+    ds_modal_rows(&g->M, k, s, T1, T2, T3, S3, S4, Q, V, D, Wk);
+}
+
+/* the gap of event e at s (the reference's g: q_point(s) @ row + off) */
+static double x_gap(ds_xctx *X, int e, double s)
+{
+    const ds_xphase *ph = X->seg.ph;
+    const int m = X->seg.m;
+    double buf[2 * X_MAXM + 2], vb[X_MAXM + 2], tv[2 * X_MAXM + 2 * X_MAXM + 8], D, Wk;
+    double *q = aligned(buf), sv = s;
+    x_rows(X, 1, &sv, q, aligned(vb), &D, &Wk, tv);
+    return dot1(X->fn, q, ph->E[e], m) + ph->eoff[e];
+}
+
+static double x_refine_fun(double s, void *arg)
+{
+    ds_xctx *X = (ds_xctx *)arg;
+    double g = x_gap(X, X->ev, s);
+    if (isnan(g)) X->fail = 1; /* (the reference's brentq raises) */
+    return g;
+}
+
+/* _refine: droopstop.events.locate on [a, b] with happened(r) = fired(falling, ga, g(r)); -1 on a
+ * failure (X->fail) */
+static double x_refine(ds_xctx *X, int e, double a, double b, double ga)
+{
+    const ds_xphase *ph = X->seg.ph;
+    X->ev = e;
+    double big = b < 1e-300 ? 1e-300 : b, xtol = 1e-15 * big;
+    ds_zeros_out info = {0, 0, 0, 0.0};
+    double r = X->fn->brentq(x_refine_fun, a, b, X, xtol, 4 * DS_EPS, 200, &info);
+    if (info.error_num != 0 || X->fail) {
+        X->fail = 1;
+        return -1.0;
+    }
+    /* (the reference's time is a numpy scalar where its arithmetic made one: the bracket's ends are
+     * the samples' array's; brentq returns a float; Python's max and min return their first
+     * argument unless the second is strictly beyond it.  An event's time keeps that type) */
+    const int np_xtol = !(1e-300 > b);
+    double ar = fabs(r) * 4 * DS_EPS, step = xtol > ar ? xtol : ar; /* (Python's max(a, xtol)) */
+    const int np_step = xtol > ar && np_xtol;
+    int np_r = 0;
+    for (int k = 0; k < X_NUDGES; k++) {
+        double gr = x_gap(X, e, r);
+        if (isnan(gr)) {
+            X->fail = 1;
+            return -1.0;
+        }
+        if (fired(ph->falling[e], ga, gr)) {
+            X->r_np = np_r;
+            return r;
+        }
+        if (r + step < b) { /* (min(hi, r + step)) */
+            r = r + step;
+            np_r = np_r || np_step;
+        } else {
+            r = b;
+            np_r = 1;
+        }
+        step *= 2;
+    }
+    X->r_np = 1;
+    return b;
+}
+
+/* hermite_extremum of one interval (its vectorised arithmetic, element by element) */
+static double x_hermite_ext(double ga, double gb, double da, double db, double d, int falling)
+{
+    const double p0 = ga, p1 = gb, m0 = da * d, m1 = db * d;
+    const double a = 6 * p0 + 3 * m0 - 6 * p1 + 3 * m1, b = -6 * p0 - 4 * m0 + 6 * p1 - 2 * m1, c = m0;
+    double ext = falling ? (ga <= gb || isnan(ga) ? ga : gb) : (ga >= gb || isnan(ga) ? ga : gb);
+    const double disc = b * b - 4 * a * c;
+    const int ok = disc >= 0, big_a = fabs(a) > 1e-300, big_b = fabs(b) > 1e-300;
+    const double sq = sqrt(ok ? disc : 0.0);
+    for (int k = 0; k < 2; k++) {
+        const double sgn = k == 0 ? -1.0 : 1.0;
+        double t = big_a ? (-b + sgn * sq) / (2 * a) : (big_b ? -c / b : -1.0);
+        const int inside = ok && t > 0 && t < 1;
+        if (!inside) t = 0.0;
+        const double t2 = t * t, t3 = t * t * t;
+        const double p = (2 * t3 - 3 * t2 + 1) * p0 + (t3 - 2 * t2 + t) * m0 + (-2 * t3 + 3 * t2) * p1 + (t3 - t2) * m1;
+        if (inside) { /* np.minimum / np.maximum: NaN propagates */
+            if (falling) ext = (ext <= p || isnan(ext)) ? ext : p;
+            else ext = (ext >= p || isnan(ext)) ? ext : p;
+        }
+    }
+    return ext;
+}
+
+static double x_scan(ds_xctx *X, int e, const double *s, int ns, int depth, double d, double *work);
+
+/* _follow: the first event in the candidate intervals (refined, or scanned again on 9 samples) */
+static double x_follow(ds_xctx *X, int e, const double *s, const int *cand, int nc, double ga, int depth,
+                       double *work)
+{
+    for (int k = 0; k < nc; k++) {
+        const int c = cand[k], i = c >> 1;
+        const double a = s[i], b = s[i + 1];
+        if (c & 1) return x_refine(X, e, a, b, ga);
+        const double big = b < 1e-300 ? 1e-300 : b;
+        if (depth < 8 && b - a > 1e-13 * big) {
+            double sub[9]; /* np.linspace(a, b, 9) */
+            const double delta = b - a, step = delta / 8;
+            for (int j = 0; j < 9; j++) sub[j] = step == 0 ? (double)j / 8 * delta + a : (double)j * step + a;
+            sub[8] = b;
+            double hit = x_scan(X, e, sub, 9, depth + 1, (b - a) / 8, work);
+            if (hit >= 0.0 || X->fail) return hit;
+        }
+    }
+    return -1.0;
+}
+
+/* _event_constants (g4 = |row| . m4, g(0)) and the compiled scan's gap (ExactScan.prepare) of e */
+static void x_constants(ds_xctx *X, int e)
+{
+    ds_xseg *g = &X->seg;
+    const ds_xphase *ph = g->ph;
+    const int m = g->m, nt = g->nt;
+    const double *row = ph->E[e];
+    double buf[X_MAXM + 2], *ar = aligned(buf);
+    for (int i = 0; i < m; i++) ar[i] = fabs(row[i]);
+    X->g4[e] = dot1(X->fn, ar, g->m4, m);
+    X->g_start[e] = x_gap(X, e, 0.0);
+    double *b = X->xsbuf[e];
+    for (int t = 0; t < nt; t++) {
+        const double r = row[g->tmode[t]], rr = fabs(r);
+        const double size = fabs(g->tar[t]) + fabs(g->tai[t]);
+        b[t] = g->tlre[t];
+        b[nt + t] = g->tlim[t];
+        b[2 * nt + t] = g->tar[t] * r;
+        b[3 * nt + t] = g->tai[t] * r;
+        b[4 * nt + t] = g->tbr[t] * r;
+        b[5 * nt + t] = g->tbi[t] * r;
+        b[6 * nt + t] = size * rr;
+        b[7 * nt + t] = (fabs(g->tbr[t]) + fabs(g->tbi[t]) + hypot(g->tlre[t], g->tlim[t]) * size) * rr;
+    }
+    ds_xscan *x = &X->xs[e];
+    x->nt = nt;
+    x->m = m;
+    x->falling = ph->falling[e];
+    x->lre = b, x->lim = b + nt, x->are = b + 2 * nt, x->aim = b + 3 * nt;
+    x->bre = b + 4 * nt, x->bim = b + 5 * nt, x->amag = b + 6 * nt, x->bmag = b + 7 * nt;
+    double pg[7], ag[7];
+    for (int k = 0; k < 7; k++) {
+        double p = 0.0, q = 0.0;
+        for (int i = 0; i < m; i++) {
+            p += g->PP[k * m + i] * row[i];
+            q += fabs(g->PP[k * m + i]) * fabs(row[i]);
+        }
+        pg[k] = p;
+        ag[k] = q;
+    }
+    pg[0] += ph->eoff[e];
+    ag[0] += fabs(ph->eoff[e]);
+    for (int k = 0; k < 4; k++) x->pg[k] = pg[k], x->ag[k] = ag[k];
+    for (int k = 0; k < 3; k++) x->pd[k] = pg[4 + k], x->ad[k] = ag[4 + k];
+    X->xs_ok[e] = 1;
+    X->have_const[e] = 1;
+}
+
+/* _scan: the first crossing on the samples s (ns), suspicious intervals subdivided; -1 none */
+static double x_scan(ds_xctx *X, int e, const double *s, int ns, int depth, double d, double *work)
+{
+    const ds_xphase *ph = X->seg.ph;
+    const int m = X->seg.m, falling = ph->falling[e];
+    X->run->n_samples += ns;
+    int *cand = (int *)work; /* ns ints, then the samples' arrays */
+    double *rest = work + (ns + 1) / 2 + 2;
+    double ga = 0.0;
+    int nc = ds_exact_scan(&X->xs[e], s, ns, d, X->g_start[e], X->g4[e], cand, &ga);
+    X->run->n_windows++;
+    if (nc < 0) {
+        X->run->n_uncertain++; /* not certain: the reference's samples and candidates */
+        double *Q = aligned(rest), *V = aligned(Q + (long)ns * m), *gv = aligned(V + (long)ns * m);
+        double *dv = aligned(gv + ns), *Dk = aligned(dv + ns), *Wk = Dk + ns, *tv = Wk + ns;
+        x_rows(X, ns, s, Q, V, Dk, Wk, tv);
+        matvec_rows(X->fn, Q, 0, ns, m, m, ph->E[e], gv);
+        matvec_rows(X->fn, V, 0, ns, m, m, ph->E[e], dv);
+        for (int j = 0; j < ns; j++) gv[j] = gv[j] + ph->eoff[e];
+        if (s[0] == 0.0) gv[0] = X->g_start[e];
+        nc = 0;
+        for (int i = 0; i + 1 < ns; i++) {
+            const double a = gv[i], b = gv[i + 1];
+            const int crossed = fired(falling, a, b), safe = falling ? a > 0 : a <= 0;
+            int susp = 0;
+            if (!crossed && safe) {
+                const double h = s[i + 1] - s[i], err = X->g4[e] * libm_pow(h, 4.0) / 384.0;
+                const double ext = x_hermite_ext(a, b, dv[i], dv[i + 1], h, falling);
+                susp = falling ? ext - err <= 0 : ext + err > 0;
+            }
+            if (crossed) {
+                cand[nc++] = 2 * i + 1;
+                break;
+            }
+            if (susp) cand[nc++] = 2 * i;
+        }
+        ga = nc ? gv[cand[nc - 1] >> 1] : 0.0;
+    }
+    /* (the subdivisions' scratch after this window's candidates) */
+    return x_follow(X, e, s, cand, nc, ga, depth, rest + 16);
+}
+
+/* _search: the first time in (s_lo, s_hi] where e fires, or -1 */
+static double x_search(ds_xctx *X, int e, double s_lo, double s_hi)
+{
+    const ds_xphase *ph = X->seg.ph;
+    const double d = ph->spacing[e];
+    if (!X->have_const[e]) x_constants(X, e);
+    const double k0 = floor(s_lo / d), k1 = ceil(s_hi / d);
+    double *s = aligned(X->work);
+    for (double ka = k0; ka < k1; ka += X_WINDOW) {
+        const double kb = ka + X_WINDOW < k1 ? ka + X_WINDOW : k1;
+        const int ns = (int)(kb - ka) + 1;
+        for (int j = 0; j < ns; j++) s[j] = (ka + j) * d;
+        if (s_lo > s[0]) s[0] = s_lo;
+        if (kb == k1 && s_hi < s[ns - 1]) s[ns - 1] = s_hi;
+        double hit = x_scan(X, e, s, ns, 0, d, s + X_WINDOW + 2);
+        if (X->fail) return -1.0;
+        if (hit >= 0.0) return hit;
+    }
+    return -1.0;
+}
+
+/* the point at s after tau: x, v (m) and the books over [tau, tau + s] (_at) */
+static void x_at(ds_xctx *X, double s, double *x, double *v, double *d, double *wk)
+{
+    const int m = X->seg.m;
+    double sv[2] = {0.0, s}, Q[2 * X_MAXM], V[2 * X_MAXM], D[2], W[2];
+    double tv[2 * (4 * X_MAXM + 8)];
+    x_rows(X, 2, sv, Q, V, D, W, tv);
+    memcpy(x, Q + m, sizeof(double) * m);
+    memcpy(v, V + m, sizeof(double) * m);
+    *d = D[1];
+    *wk = W[1];
+}
+
+static void x_start_phase(ds_xctx *X, int status, double tau, const double *x, const double *v)
+{
+    ds_xrun *R = X->run;
+    R->contact = status;
+    R->tau = tau;
+    memcpy(R->x0, x, sizeof(double) * X->phases[status]->m);
+    memcpy(R->v0, v, sizeof(double) * X->phases[status]->m);
+    R->searched = tau;
+    x_segment(X, X->phases[status], R->x0, R->v0);
+}
+
+/* _step_impl(h): 0 a plain step (or an event taken), 1 an event left for Python's switch, 2 a failure */
+static int x_step(ds_xctx *X, double h)
+{
+    ds_xrun *R = X->run;
+    const double t_goal = R->t + h;
+    for (;;) {
+        const ds_xphase *ph = X->seg.ph;
+        const double win = ph->horizon;
+        const double j = floor((R->searched - R->tau) / win + 1e-12);
+        const double w_end = R->tau + (j + 1) * win; /* (the segment never ends: no load table) */
+        int hit_e = -1, hit_np = 0;
+        double hit_s = 0.0;
+        if (X->key_ok && X->key_a == R->searched && X->key_b == w_end) {
+            hit_e = X->key_hit ? X->key_ev : -1;
+            hit_s = X->key_s;
+            hit_np = X->key_np;
+        } else {
+            const double s_lo = R->searched - R->tau, s_hi = w_end - R->tau;
+            for (int e = 0; e < ph->n_ev; e++) {
+                X->r_np = 0;
+                double s = x_search(X, e, s_lo, s_hi);
+                if (X->fail) return 2;
+                if (s >= 0.0 && (hit_e < 0 || s < hit_s)) {
+                    hit_e = e;
+                    hit_s = s;
+                    hit_np = X->r_np;
+                }
+            }
+            X->key_ok = 1, X->key_a = R->searched, X->key_b = w_end;
+            X->key_hit = hit_e >= 0, X->key_ev = hit_e, X->key_s = hit_s, X->key_np = hit_np;
+        }
+        if (hit_e >= 0) {
+            if (R->tau + hit_s <= t_goal) {
+                /* _do_event */
+                const int status = R->contact, e = hit_e;
+                double d, wk, tv[4 * X_MAXM + 8], *x = aligned(tv), *v = aligned(x + X_MAXM);
+                x_at(X, hit_s, x, v, &d, &wk);
+                R->dissipated += d;
+                R->external_work += wk;
+                R->t = R->tau + hit_s;
+                const ds_sw *sw = ph->sw[e];
+                const int dst = ph->target[e];
+                R->t_np = hit_np;
+                if (sw == NULL || R->n_events >= R->ev_cap) { /* (Python's switch, and its record) */
+                    R->pending = e;
+                    memcpy(R->px, x, sizeof(double) * X->seg.m);
+                    memcpy(R->pv, v, sizeof(double) * X->seg.m);
+                    return 1;
+                }
+                double res[4], sbuf[8 * X_MAXM + 16], *x2 = aligned(sbuf), *v2 = aligned(x2 + X_MAXM);
+                if (ds_switch(X->fn, sw, x, v, 0.0, x2, v2, res, X->sw_work) != 0) {
+                    R->pending = e;
+                    memcpy(R->px, x, sizeof(double) * X->seg.m);
+                    memcpy(R->pv, v, sizeof(double) * X->seg.m);
+                    return 1;
+                }
+                x_start_phase(X, dst, R->t, x2, v2);
+                /* _record_event */
+                const double jump = res[1] - res[2];
+                R->impact_loss += jump;
+                if (ph->contact[e]) {
+                    R->n_contacts++;
+                    R->last_contact = R->t;
+                } else
+                    R->n_releases++;
+                double *rec = R->events + 6L * R->n_events++;
+                rec[0] = R->t, rec[1] = status, rec[2] = e, rec[3] = res[0], rec[4] = jump, rec[5] = hit_np;
+                return 0;
+            }
+            R->t = t_goal;
+            return 0;
+        }
+        if (w_end >= t_goal) {
+            R->t = t_goal;
+            return 0;
+        }
+        R->searched = w_end;
+    }
+}
+
+/* ExactModalSolver.advance_through from output time run->i on (see above).  ctx: ds_exact_ctx_size()
+ * bytes of the caller's (one per solver: the segment's coefficients and the window's cache);
+ * phases: the statuses' ds_xphase (NULL where there is none); work: scratch for the samples of one
+ * window and its subdivisions (see droopstop.kernel.exact.ExactRun: _work_len); sw_work: the
+ * switches' (ds_switch's).  Returns run->why. */
+long ds_exact_ctx_size(void) { return (long)sizeof(ds_xctx); }
+
+int ds_exact_run(void *ctx, const ds_phase *fn, const ds_xphase *const *phases, int n_status, ds_xrun *run,
+                 const double *times, double *work, double *sw_work)
+{
+    ds_xctx *X = (ds_xctx *)ctx;
+    X->fn = fn, X->phases = phases, X->n_status = n_status, X->run = run, X->work = work, X->sw_work = sw_work;
+    X->fail = 0;
+    run->why = 0;
+    run->pending = -1;
+    x_segment(X, phases[run->contact], run->x0, run->v0);
+    const int mx = run->mx;
+    for (; run->i < run->n_times; run->i++) {
+        const double T = times[run->i];
+        if (!isfinite(T) || T < run->t - 1e-12 * (fabs(run->t) > 1.0 ? fabs(run->t) : 1.0)) {
+            run->why = 2; /* (advance_to reports it) */
+            return 2;
+        }
+        if (T > run->t) { /* (advance_to: a time not after the current one takes no step) */
+            while (run->t < T) {
+                /* (the state before the step: what the reference restarts from on a failure) */
+                double t0 = run->t, searched0 = run->searched;
+                long samples0 = run->n_samples;
+                int rc = x_step(X, T - run->t);
+                if (rc == 2) {
+                    run->t = t0, run->searched = searched0, run->n_samples = samples0;
+                    run->why = 2;
+                    return 2;
+                }
+                if (rc == 1) {
+                    run->why = 1;
+                    return 1;
+                }
+                run->n_steps++;
+            }
+            run->t = T;
+        }
+        /* the snapshot: point() */
+        double *row = run->rows + (long)run->i * (7 + 2 * mx), d, wk;
+        x_at(X, run->t - run->tau, row + 7, row + 7 + mx, &d, &wk);
+        row[0] = run->t;
+        row[1] = run->contact;
+        row[2] = run->dissipated + d;
+        row[3] = run->impact_loss;
+        row[4] = run->external_work + wk;
+        row[5] = run->n_contacts;
+        row[6] = run->last_contact;
     }
     return 0;
 }

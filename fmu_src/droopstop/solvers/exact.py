@@ -41,6 +41,7 @@ import numpy as np
 
 from ..events import fired, hermite_extremum, locate
 from ..kernel import exact_scan
+from ..kernel.exact import exact_run
 from .base import RUNNING, ImpactSolver
 
 if TYPE_CHECKING:
@@ -381,6 +382,14 @@ class ModalSolution:
         return (q, qd, iq) if integral else (q, qd)
 
 
+def search_spacing(ph, ev) -> float:
+    """Sample spacing [s] of the event search of ``ev`` in phase ``ph``: 1/(4 omega_max) of the
+    modes in the gap, at most 1 ms."""
+    active = np.abs(ev.row) > 1e-12 * max(np.abs(ev.row).max(), 1e-300)
+    wmax = float(ph.omega[active].max()) if np.any(active) else 0.0
+    return 1e-3 if wmax <= 0 else min(1e-3, 0.25 / wmax)
+
+
 class ExactModalSolver(ImpactSolver):
     """Closed-form, event-driven integration of the swap-on modal model (method 'exact').
 
@@ -454,15 +463,19 @@ class ExactModalSolver(ImpactSolver):
             f0 += Tt @ F0
             self._load_seg = (F0, F1)
         self.f0, self.f1 = f0, f1
-        key = (id(ph.omega), id(ph.c_diag))
-        st = self._structures.get(key)
-        if st is None or st.omega is not ph.omega or st.c is not ph.c_diag:
-            st = self._structures[key] = ModalStructure(ph.omega, ph.c_diag)
-        self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag, st)
+        self.sol = ModalSolution(self.x0, self.v0, f0, f1, ph.omega, ph.c_diag, self._structure(ph))
         self._window = None  # cached ((searched, w_end), hit) of the current search window
         self._fast = {}  # id(event) -> the compiled window scan's (scanner, handle) in this segment, or None
         self._constants = {}  # id(event) -> its (g4, g(0)) in this segment (_event_constants)
         self._batch_handle = False  # the compiled batch of rows' handle in this segment (_batch)
+
+    def _structure(self, ph) -> ModalStructure:
+        """The :class:`ModalStructure` of phase ``ph`` (kept: one per phase)."""
+        key = (id(ph.omega), id(ph.c_diag))
+        st = self._structures.get(key)
+        if st is None or st.omega is not ph.omega or st.c is not ph.c_diag:
+            st = self._structures[key] = ModalStructure(ph.omega, ph.c_diag)
+        return st
 
     def _eval(self, s, integral=False):
         return self.sol(np.atleast_1d(s), integral)
@@ -529,10 +542,7 @@ class ExactModalSolver(ImpactSolver):
         key = (self.contact, id(ev))
         d = cache.get(key)
         if d is None:
-            ph = self.system.phases[self.contact]
-            active = np.abs(ev.row) > 1e-12 * max(np.abs(ev.row).max(), 1e-300)
-            wmax = float(ph.omega[active].max()) if np.any(active) else 0.0
-            d = cache[key] = 1e-3 if wmax <= 0 else min(1e-3, 0.25 / wmax)
+            d = cache[key] = search_spacing(self.system.phases[self.contact], ev)
         return d
 
     # the work of a call is the number of search samples (the event search dominates the cost)
@@ -546,10 +556,7 @@ class ExactModalSolver(ImpactSolver):
         out = 1e-3
         for ph in self.system.phases.values():
             for ev in ph.events:
-                active = np.abs(ev.row) > 1e-12 * max(np.abs(ev.row).max(), 1e-300)
-                wmax = float(ph.omega[active].max()) if np.any(active) else 0.0
-                if wmax > 0:
-                    out = min(out, 0.25 / wmax)
+                out = min(out, search_spacing(ph, ev))
         return out
 
     def _work_needed(self, t_target: float) -> int:
@@ -782,6 +789,15 @@ class ExactModalSolver(ImpactSolver):
 
     # ------------------------------------------------------------------ batched outputs
     def advance_through(self, times) -> tuple[list, bool, str]:
+        """:meth:`ImpactSolver.advance_through`: compiled whole where droopstop.kernel.exact's ExactRun
+        takes the run (its numbers are this method's, bit for bit), else
+        :meth:`advance_through_reference`."""
+        run = exact_run()
+        if run is not None and run.serves(self):
+            return run.advance_through(self, times)
+        return self.advance_through_reference(times)
+
+    def advance_through_reference(self, times) -> tuple[list, bool, str]:
         """:meth:`ImpactSolver.advance_through` with the outputs between events in one evaluation.
 
         After each advance the solver knows its current search window and the window's first event
