@@ -89,10 +89,10 @@ def test_what_the_compiled_run_does_not_take_is_the_python_paths(engine, model_b
             assert repr(a) == repr(b)
     P = m.point_load(m.blade.length, -0.5)
     table = (np.array([0.0, 0.05, 0.1]), np.vstack([0 * P, 0.3 * P, P]))
-    assert not run.serves(unit(loads=table).solver)
+    assert run.serves(unit(loads=table).solver) is None
     limited = unit().solver
     limited.work_limit = 10**6
-    assert not run.serves(limited) and run.serves(unit().solver)
+    assert run.serves(limited) is None and run.serves(unit().solver) is not None
 
 
 def test_the_self_test_refuses_a_numpy_whose_functions_round_otherwise(engine, monkeypatch):

@@ -308,13 +308,17 @@ def batch_rows(system: ImpactSystem, snaps: list, loads=None) -> dict:
     t = np.array([s[0] for s in snaps])
     status = np.array([s[1] for s in snaps], dtype=int)
     cols: dict = {"t": t, "contact": status != FREE}
+    # (one conversion of the five books' columns, and of each status's states: np.array of the
+    # rows, not np.vstack, which makes each row a 2-d array first; the same numbers)
+    books = np.array([s[4:9] for s in snaps], dtype=float).reshape(k, 5)
     for i, name in enumerate(("dissipated", "impact_loss", "external_work", "n_contacts", "last_contact_time")):
-        cols[name] = np.array([s[4 + i] for s in snaps], dtype=float)
+        cols[name] = books[:, i].copy()
     n_g = len(system.gauges)
     for st in np.unique(status):
         idx = np.flatnonzero(status == st)
-        X = np.vstack([snaps[i][2] for i in idx])
-        V = np.vstack([snaps[i][3] for i in idx])
+        rows = [snaps[i] for i in idx.tolist()]
+        X = np.array([s[2] for s in rows], dtype=float)
+        V = np.array([s[3] for s in rows], dtype=float)
         F = None if loads is None else np.vstack([loads(snaps[i][0]) for i in idx])
         out = system.batch_outputs(int(st), X, V, F)
         for name, val in out.items():

@@ -370,6 +370,13 @@ class SwapOn(Method):
         got = system.method_cache.get("craig_bampton")
         if got is not None:
             return got
+        # (a function of the model, the mode count and the augmentation alone: kept with the model's
+        # modes, so that a drop or run built on a built model does not make it again, 1 ms)
+        mkey = ("craig_bampton", type(self).__name__, system.n_modes, self.augmentation)
+        got = system.model.modes_cache.get(mkey)
+        if got is not None:
+            system.method_cache["craig_bampton"] = got
+            return got
         m = system.model
         M = m.M
         r = m.rigid_rotation(1.0)
@@ -424,7 +431,7 @@ class SwapOn(Method):
             "index_s": _match(Ts, system.full_cant.phi, M),
             "u": V @ c / float(c @ c),
         }
-        system.method_cache["craig_bampton"] = got
+        system.method_cache["craig_bampton"] = system.model.modes_cache[mkey] = got
         return got
 
     def phase_uses_speed(self, status):

@@ -162,16 +162,17 @@ class ExactRun:
         return False, "numpy's complex product is neither the plain nor the fused form here"
 
     # ------------------------------------------------------------------ eligibility and structs
-    def serves(self, solver) -> bool:
-        """Whether ds_exact_run takes ``solver``'s advance (module docstring)."""
+    def serves(self, solver):
+        """The structs of the phases ``solver``'s advance can reach, where ds_exact_run takes it
+        (module docstring), else None."""
         if not self.usable or solver.status_flag != RUNNING or solver.work_limit is not None:
-            return False
+            return None
         loads = solver.loads
         if loads.table is not None or loads.callable is not None or solver.state_load is not None:
-            return False
+            return None
         if solver.f_held is not None or solver.system.config.omega != 0:
-            return False
-        return self._phases(solver) is not None
+            return None
+        return self._phases(solver)
 
     def _phase(self, solver, status):
         """The ds_xphase of ``status`` for ``solver`` (kept on the solver), or None where the call does
@@ -262,11 +263,11 @@ class ExactRun:
         return out
 
     # ------------------------------------------------------------------ the run
-    def advance_through(self, solver, times) -> tuple[list, bool, str]:
-        """ExactModalSolver.advance_through of ``solver`` (which :meth:`serves` takes), bit for bit."""
+    def advance_through(self, solver, times, phases) -> tuple[list, bool, str]:
+        """ExactModalSolver.advance_through of ``solver`` (``phases``: what :meth:`serves` gave), bit
+        for bit."""
         times = np.array(times, dtype=float).ravel()
         n = len(times)
-        phases = self._phases(solver)
         n_status = max(phases) + 1
         mx = max(p[0].m for p in phases.values())
         ctx = solver.__dict__.get("_xctx")
@@ -376,20 +377,23 @@ class ExactRun:
         event's own (its type: a numpy scalar or a float, as the reference's)."""
         if i1 <= i0:
             return []
-        contact_t = {e.t: e.t for e in events if e.kind == "contact"}
         block = rows[i0:i1]
-        head = block[:, :ROW_HEAD].tolist()
+        k = len(block)
         mx = (rows.shape[1] - ROW_HEAD) // 2
         status = block[:, 1].astype(int)
-        xs, vs = [None] * len(head), [None] * len(head)
+        xs, vs = [None] * k, [None] * k
         for st in np.unique(status).tolist():
             idx = np.flatnonzero(status == st)
             m = phases[st][0].m
             X, V = block[idx, ROW_HEAD : ROW_HEAD + m], block[idx, ROW_HEAD + mx : ROW_HEAD + mx + m]
-            for k, x, v in zip(idx.tolist(), X, V):
-                xs[k], vs[k] = x, v
-        return [(t, int(st), x, v, diss, loss, work, int(nc), contact_t.get(last, last))
-                for (t, st, diss, loss, work, nc, last), x, v in zip(head, xs, vs)]  # fmt: skip
+            for j, x, v in zip(idx.tolist(), X, V):
+                xs[j], vs[j] = x, v
+        t, diss, loss, work, last = (block[:, c].tolist() for c in (0, 2, 3, 4, 6))
+        nc = block[:, 5].astype(int).tolist()
+        if any(type(e.t) is not float for e in events if e.kind == "contact"):
+            contact_t = {e.t: e.t for e in events if e.kind == "contact"}
+            last = [contact_t.get(x, x) for x in last]
+        return list(zip(t, status.tolist(), xs, vs, diss, loss, work, nc, last))
 
 
 _STATE = {"run": None, "tried": False}

@@ -1392,6 +1392,29 @@ static void x_value(const ds_xscan *x, double s, const double *zr, const double 
     *d = D;
 }
 
+#ifdef LD2
+/* the samples between the window's first two and its last: e^(lambda s) advanced by e^(lambda d)
+ * and the gap's value and rate in one pass over the terms, two per register (the pad term's
+ * amplitudes zero).  The sums are in another order than x_value's: both are within the window's
+ * bound of the reference's values (ds_exact_scan's delta), which the decisions are taken on. */
+static void x_next_value(const ds_xscan *x, int nt2, double s, double *zr, double *zi, const double *wr,
+                         const double *wi, const double *ar, const double *ai, const double *br, const double *bi,
+                         double *g, double *d)
+{
+    ds_v2 G = {0.0, 0.0}, D = {0.0, 0.0};
+    for (int t = 0; t < nt2; t += 2) {
+        const ds_v2 a = LD2(zr + t), b = LD2(zi + t), c = LD2(wr + t), e = LD2(wi + t);
+        const ds_v2 r = a * c - b * e, q = a * e + b * c;
+        *(ds_v2u *)(zr + t) = r;
+        *(ds_v2u *)(zi + t) = q;
+        G += LD2(ar + t) * r - LD2(ai + t) * q;
+        D += LD2(br + t) * r - LD2(bi + t) * q;
+    }
+    *g = x->pg[0] + s * (x->pg[1] + s * (x->pg[2] + s * x->pg[3])) + (G[0] + G[1]);
+    *d = x->pd[0] + s * (x->pd[1] + s * x->pd[2]) + (D[0] + D[1]);
+}
+#endif
+
 /* the minimum (lower = 1) or maximum of the Bezier control points of a cubic, refined by halving
  * (de Casteljau) `levels` times: a bound of the cubic on [0, 1] */
 static double bezier_bound(double p0, double p1, double p2, double p3, int levels, int lower)
@@ -1443,10 +1466,20 @@ static int x_suspicious(int falling, double ga, double gb, double da, double db,
 int ds_exact_scan(const ds_xscan *x, const double *s, int ns, double d, double g_start, double g4, int *cand,
                   double *ga_out)
 {
-    int nt = x->nt, n = 0;
+    int nt = x->nt, n = 0, nt2 = nt + (nt & 1) + (nt == 0 ? 2 : 0);
     if (ns < 2)
         return 0;
-    double zr[nt > 0 ? nt : 1], zi[nt > 0 ? nt : 1], wr[nt > 0 ? nt : 1], wi[nt > 0 ? nt : 1];
+    double zr[nt2], zi[nt2], wr[nt2], wi[nt2];
+    for (int t = 0; t < nt2; t++) zr[t] = zi[t] = wr[t] = wi[t] = 0.0;
+#ifdef LD2
+    double ar[nt2], ai[nt2], br[nt2], bi[nt2]; /* the amplitudes, the pad's zero */
+    for (int t = 0; t < nt2; t++) {
+        ar[t] = t < nt ? x->are[t] : 0.0;
+        ai[t] = t < nt ? x->aim[t] : 0.0;
+        br[t] = t < nt ? x->bre[t] : 0.0;
+        bi[t] = t < nt ? x->bim[t] : 0.0;
+    }
+#endif
     double s_a = s[0], s_b = s[ns - 1], J = ns - 1;
     double bg = 0.0, bd = 0.0;
     for (int t = 0; t < nt; t++) {
@@ -1476,15 +1509,21 @@ int ds_exact_scan(const ds_xscan *x, const double *s, int ns, double d, double g
         dela = 0.0;
     }
     for (int j = 1; j < ns; j++) {
-        if (j == 1 || j == ns - 1)
+        if (j == 1 || j == ns - 1) {
             x_direct(x, s[j], zr, zi);
-        else
+            x_value(x, s[j], zr, zi, &gb, &db);
+        } else {
+#ifdef LD2
+            x_next_value(x, nt2, s[j], zr, zi, wr, wi, ar, ai, br, bi, &gb, &db);
+#else
             for (int t = 0; t < nt; t++) {
                 double r = zr[t] * wr[t] - zi[t] * wi[t];
                 zi[t] = zr[t] * wi[t] + zi[t] * wr[t];
                 zr[t] = r;
             }
-        x_value(x, s[j], zr, zi, &gb, &db);
+            x_value(x, s[j], zr, zi, &gb, &db);
+#endif
+        }
         /* the safe side: ga > 0 (falling) or ga <= 0 (rising); crossed: gb on the other side */
         int i = j - 1, sa = x_sign(ga, dela), safe = x->falling ? 1 : -1;
         if (sa == 0)

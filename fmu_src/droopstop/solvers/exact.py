@@ -793,8 +793,9 @@ class ExactModalSolver(ImpactSolver):
         takes the run (its numbers are this method's, bit for bit), else
         :meth:`advance_through_reference`."""
         run = exact_run()
-        if run is not None and run.serves(self):
-            return run.advance_through(self, times)
+        phases = None if run is None else run.serves(self)
+        if phases is not None:
+            return run.advance_through(self, times, phases)
         return self.advance_through_reference(times)
 
     def advance_through_reference(self, times) -> tuple[list, bool, str]:
