@@ -67,33 +67,47 @@ def compiled_floor(model, method, modes) -> tuple:
     """Seconds inside the compiled block arithmetic alone (ds_blocks: the reference's event-free
     blocks, its stacked operators' products, which drops keep to stay within round-off of the
     reference), inside the compiled single steps with their event location (ds_single, and
-    ds_first_event where it is called alone) and inside the exact method's compiled window scans
-    (ds_exact_scan), in one drop: a floor under the wall time that no Python around them can
-    lower.  (0, 0, 0) where the kernel is not loaded."""
+    ds_first_event where it is called alone), inside the exact method's compiled run (ds_exact_run:
+    the whole advance, its window scans, refinements, switches and output rows) and inside the
+    unit's making and the output columns (build_unit, batch_rows: Python, the same for every
+    method), in one drop.  (0, 0, 0, setup) where the kernel is not loaded."""
+    import droopstop.drop as D
     import droopstop.kernel as K
+    from droopstop.kernel.exact import exact_run
 
-    loc, scan = K.locator(), K.exact_scan()
-    if loc is None or scan is None:
-        return 0.0, 0.0, 0.0
-    spent = [0.0, 0.0, 0.0]
-    blocks, first, single, scans = loc._blocks, loc._call, loc._single, scan._call
+    spent = [0.0, 0.0, 0.0, 0.0]
+    loc, xrun = K.locator(), exact_run()
+    build, rows = D.build_unit, D.batch_rows
 
     def timed(fn, i):
-        def call(*args):
+        def call(*args, **kw):
             tic = time.perf_counter()
             try:
-                return fn(*args)
+                return fn(*args, **kw)
             finally:
                 spent[i] += time.perf_counter() - tic
 
         return call
 
+    D.build_unit, D.batch_rows = timed(build, 3), timed(rows, 3)
+    if loc is None:
+        try:
+            drop(model, method, modes)
+        finally:
+            D.build_unit, D.batch_rows = build, rows
+        return tuple(spent)
+    blocks, first, single = loc._blocks, loc._call, loc._single
     loc._blocks, loc._call, loc._single = timed(blocks, 0), timed(first, 1), timed(single, 1)
-    scan._call = timed(scans, 2)
+    if xrun is not None:
+        run_fn = xrun._run
+        xrun._run = timed(run_fn, 2)
     try:
         drop(model, method, modes)
     finally:
-        loc._blocks, loc._call, loc._single, scan._call = blocks, first, single, scans
+        loc._blocks, loc._call, loc._single = blocks, first, single
+        D.build_unit, D.batch_rows = build, rows
+        if xrun is not None:
+            xrun._run = run_fn
     return tuple(spent)
 
 
@@ -124,12 +138,13 @@ def main(argv=None) -> int:
         "blocks, its stacked operators' products, in C) and inside ds_single (the single steps near events "
         "with their location) alone, in another run "
         "(best of 3): the arithmetic a drop cannot do without while it stays the reference's to round-off "
-        "(constraint 1), a floor under its wall time.  'compiled window scans': the exact method's event-search "
-        "windows inside ds_exact_scan alone (its decisions certified to be the reference's).",
+        "(constraint 1), a floor under its wall time.  'compiled exact run': the exact method's whole advance "
+        "inside ds_exact_run (its window scans, refinements, switches and output rows; its single steps are "
+        "then none).  'unit and columns': build_unit and batch_rows (Python; the same for every method).",
         "",
         "| method | modes | wall [ms] | target [ms] | internal steps | events | single steps [ms] | per event [ms] "
-        "| compiled blocks [ms] | compiled single steps [ms] | compiled window scans [ms] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| compiled blocks [ms] | compiled single steps [ms] | compiled exact run [ms] | unit and columns [ms] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for method, modes, target in CASES:
         w = walls[(method, modes)]
@@ -137,11 +152,11 @@ def main(argv=None) -> int:
         ev = len(r.events)
         single = event_time(model, method, modes)
         floors = [compiled_floor(model, method, modes) for _ in range(3)]
-        fb, fl, fs = (min(f[i] for f in floors) for i in range(3))
+        fb, fl, fs, fu = (min(f[i] for f in floors) for i in range(4))
         lines.append(
             f"| {method} | {modes} | {statistics.median(w) * 1e3:.1f} ({min(w) * 1e3:.1f}) | "
             f"{target if target else ''} | {r.meta['counters']['steps']} | {ev} | {single * 1e3:.1f} | "
-            f"{single / max(ev, 1) * 1e3:.2f} | {fb * 1e3:.2f} | {fl * 1e3:.2f} | {fs * 1e3:.2f} |"
+            f"{single / max(ev, 1) * 1e3:.2f} | {fb * 1e3:.2f} | {fl * 1e3:.2f} | {fs * 1e3:.2f} | {fu * 1e3:.2f} |"
         )
     return report(lines, args.write)
 

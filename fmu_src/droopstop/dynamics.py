@@ -150,9 +150,16 @@ class ImpactSystem:
         self.full_hinged = modes(model, Condition.HINGED)
         self.full_cant = modes(model, Condition.CANTILEVERED)
         self.gauges = np.atleast_1d(np.asarray(gauges, float))
-        self.strain_rows = model.strain_rows(self.gauges) if len(self.gauges) else np.zeros((0, n))
-        #: flapwise bending moment at the root (the shaft), EI(0) w''(0) = root_row @ w [N m]
-        self.root_row = float(model.blade.EI_table(0.0)) * model.curvature_row(0.0)
+        # (the gauges' strain rows and the root's moment row: the model's, kept with its modes for
+        # the next system built on it, as a drop sweep builds one per drop)
+        key = ("output_rows", self.gauges.tobytes())
+        rows = model.modes_cache.get(key)
+        if rows is None:
+            strain = model.strain_rows(self.gauges) if len(self.gauges) else np.zeros((0, n))
+            #: flapwise bending moment at the root (the shaft), EI(0) w''(0) = root_row @ w [N m]
+            root = float(model.blade.EI_table(0.0)) * model.curvature_row(0.0)
+            rows = model.modes_cache[key] = (strain, root)
+        self.strain_rows, self.root_row = rows
         self.config = Config()
         #: Config -> {status: Phase}, least recently used last (a ramp of the rotor speed makes a
         #: new configuration every communication step)

@@ -93,6 +93,7 @@ class ExactRun:
         lib.ds_exact_run.restype = ctypes.c_int
         lib.ds_exact_run.argtypes = [_D] * 8
         self.lib, self.loc, self.scanner = lib, loc, scanner
+        self._run = lib.ds_exact_run  # (the function object with its argtypes)
         self._ctx_size = int(lib.ds_exact_ctx_size())
         self.runs = 0  #: advances taken here (ExactModalSolver.advance_through calls)
         self.calls = 0  #: ds_exact_run calls (more than runs: a switch for Python, a full buffer)
@@ -297,7 +298,7 @@ class ExactRun:
                 need = max(need, *p[4])
             sw_work = np.empty(need + 8)
             self.calls += 1
-            why = self.lib.ds_exact_run(
+            why = self._run(
                 _addr(ctx), self.loc._fns_addr, ctypes.addressof(table), n_status, ctypes.addressof(r),
                 _addr(times), _addr(work), _addr(sw_work),
             )  # fmt: skip

@@ -1757,6 +1757,8 @@ typedef struct {
     int nt, tmode[2 * X_MAXM];
     double tlre[2 * X_MAXM], tlim[2 * X_MAXM], tar[2 * X_MAXM], tai[2 * X_MAXM], tbr[2 * X_MAXM], tbi[2 * X_MAXM];
     double PP[7 * X_MAXM];
+    int t0_ok;                         /* t0: x_tvals at s = 0 (x_at's first row), made */
+    double t0[3 * X_MAXM + 2];
 } ds_xseg;
 
 typedef struct {
@@ -1992,49 +1994,71 @@ static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const d
     }
     for (int e = 0; e < ph->n_ev && e < 64; e++) X->have_const[e] = X->xs_ok[e] = 0;
     X->key_ok = 0;
+    g->t0_ok = 0;
+}
+
+/* the values at s of the functions whose rounding is libm's (ModalSolution.batch_values'), one
+ * row of each block: the one form u, u' (T1, T2: m each); the general form e^(rates s) (T1: nu +
+ * 2 no), cos, sin of wd s (T2, T3: nu), s**3, s**4 (S3, S4) */
+static void x_tvals(const ds_xseg *g, double s, double *T1, double *T2, double *T3, double *S3, double *S4)
+{
+    const ds_xphase *ph = g->ph;
+    if (ph->simple) {
+        for (int i = 0; i < g->m; i++) {
+            double zr, zi, ur, ui;
+            x_cmul(ph->lre[i], ph->lim[i], s, 0.0, &zr, &zi); /* lambda * s */
+            double complex z = cexp(x_complex(zr, zi));
+            x_cmul(g->a0r[i], g->a0i[i], creal(z), cimag(z), &ur, &ui);
+            T1[i] = ur;
+            x_cmul(g->a1r[i], g->a1i[i], creal(z), cimag(z), &ur, &ui);
+            T2[i] = ur;
+        }
+        return;
+    }
+    const int ne = ph->nu + 2 * ph->no;
+    for (int j = 0; j < ne; j++) T1[j] = exp(g->rates[j] * s);
+    for (int j = 0; j < ph->nu; j++) {
+        double w = g->wdu[j] * s;
+        T2[j] = cos(w);
+        T3[j] = sin(w);
+    }
+    if (ph->nr) {
+        *S3 = libm_pow(s, 3.0);
+        *S4 = libm_pow(s, 4.0);
+    }
+}
+
+/* the sizes of a row of x_tvals' blocks: T1, T2, T3 */
+static void x_widths(const ds_xphase *ph, int *w1, int *w2, int *w3)
+{
+    *w1 = ph->simple ? ph->m : ph->nu + 2 * ph->no;
+    *w2 = ph->simple ? ph->m : ph->nu;
+    *w3 = ph->simple ? 0 : ph->nu;
 }
 
 /* the rows of q, q' (k x m) and the books (k) at the times s (k; s[0] = 0 for the books): the values
  * of ExactScan.rows (batch_values' functions by libm, then ds_modal_rows).  tv: scratch of
- * k (2 m + nu + 2 no + 2) doubles */
-static void x_rows(ds_xctx *X, int k, const double *s, double *Q, double *V, double *D, double *Wk, double *tv)
+ * k (3 m + 2) + 2 doubles.  first: the first row's values given (x_tvals' blocks' rows, see x_at), or
+ * NULL */
+static void x_rows(ds_xctx *X, int k, const double *s, double *Q, double *V, double *D, double *Wk, double *tv,
+                   const double *first)
 {
     ds_xseg *g = &X->seg;
-    const ds_xphase *ph = g->ph;
-    const int m = g->m;
-    double *T1 = tv, *T2, *T3 = NULL, *S3 = NULL, *S4 = NULL;
-    if (ph->simple) {
-        T2 = T1 + (long)k * m;
-        for (int r = 0; r < k; r++)
-            for (int i = 0; i < m; i++) {
-                double zr, zi, ur, ui;
-                x_cmul(ph->lre[i], ph->lim[i], s[r], 0.0, &zr, &zi); /* lambda * s */
-                double complex z = cexp(x_complex(zr, zi));
-                x_cmul(g->a0r[i], g->a0i[i], creal(z), cimag(z), &ur, &ui);
-                T1[(long)r * m + i] = ur;
-                x_cmul(g->a1r[i], g->a1i[i], creal(z), cimag(z), &ur, &ui);
-                T2[(long)r * m + i] = ur;
-            }
-    } else {
-        const int ne = ph->nu + 2 * ph->no, nu = ph->nu;
-        T2 = T1 + (long)k * ne;
-        T3 = T2 + (long)k * nu;
-        S3 = T3 + (long)k * nu;
-        S4 = S3 + k;
-        for (int r = 0; r < k; r++) {
-            for (int j = 0; j < ne; j++) T1[(long)r * ne + j] = exp(g->rates[j] * s[r]);
-            for (int j = 0; j < nu; j++) {
-                double w = g->wdu[j] * s[r];
-                T2[(long)r * nu + j] = cos(w);
-                T3[(long)r * nu + j] = sin(w);
-            }
-            if (ph->nr) {
-                S3[r] = libm_pow(s[r], 3.0);
-                S4[r] = libm_pow(s[r], 4.0);
-            }
+    int w1, w2, w3;
+    x_widths(g->ph, &w1, &w2, &w3);
+    double *T1 = tv, *T2 = T1 + (long)k * w1, *T3 = T2 + (long)k * w2, *S3 = T3 + (long)k * w3, *S4 = S3 + k;
+    for (int r = 0; r < k; r++) {
+        if (r == 0 && first) {
+            memcpy(T1, first, sizeof(double) * w1);
+            memcpy(T2, first + w1, sizeof(double) * w2);
+            memcpy(T3, first + w1 + w2, sizeof(double) * w3);
+            S3[0] = first[w1 + w2 + w3];
+            S4[0] = first[w1 + w2 + w3 + 1];
+            continue;
         }
+        x_tvals(g, s[r], T1 + (long)r * w1, T2 + (long)r * w2, T3 + (long)r * w3, S3 + r, S4 + r);
     }
-    ds_modal_rows(&g->M, k, s, T1, T2, T3, S3, S4, Q, V, D, Wk);
+    ds_modal_rows(&g->M, k, s, T1, T2, w3 ? T3 : NULL, S3, S4, Q, V, D, Wk);
 }
 
 /* the gap of event e at s (the reference's g: q_point(s) @ row + off) */
@@ -2044,7 +2068,7 @@ static double x_gap(ds_xctx *X, int e, double s)
     const int m = X->seg.m;
     double buf[2 * X_MAXM + 2], vb[X_MAXM + 2], tv[2 * X_MAXM + 2 * X_MAXM + 8], D, Wk;
     double *q = aligned(buf), sv = s;
-    x_rows(X, 1, &sv, q, aligned(vb), &D, &Wk, tv);
+    x_rows(X, 1, &sv, q, aligned(vb), &D, &Wk, tv, NULL);
     return dot1(X->fn, q, ph->E[e], m) + ph->eoff[e];
 }
 
@@ -2209,7 +2233,7 @@ static double x_scan(ds_xctx *X, int e, const double *s, int ns, int depth, doub
         X->run->n_uncertain++; /* not certain: the reference's samples and candidates */
         double *Q = aligned(rest), *V = aligned(Q + (long)ns * m), *gv = aligned(V + (long)ns * m);
         double *dv = aligned(gv + ns), *Dk = aligned(dv + ns), *Wk = Dk + ns, *tv = Wk + ns;
-        x_rows(X, ns, s, Q, V, Dk, Wk, tv);
+        x_rows(X, ns, s, Q, V, Dk, Wk, tv, NULL);
         matvec_rows(X->fn, Q, 0, ns, m, m, ph->E[e], gv);
         matvec_rows(X->fn, V, 0, ns, m, m, ph->E[e], dv);
         for (int j = 0; j < ns; j++) gv[j] = gv[j] + ph->eoff[e];
@@ -2257,13 +2281,21 @@ static double x_search(ds_xctx *X, int e, double s_lo, double s_hi)
     return -1.0;
 }
 
-/* the point at s after tau: x, v (m) and the books over [tau, tau + s] (_at) */
+/* the point at s after tau: x, v (m) and the books over [tau, tau + s] (_at: the rows at [0, s]; the
+ * values at 0 the segment's, made once) */
 static void x_at(ds_xctx *X, double s, double *x, double *v, double *d, double *wk)
 {
-    const int m = X->seg.m;
+    ds_xseg *g = &X->seg;
+    const int m = g->m;
     double sv[2] = {0.0, s}, Q[2 * X_MAXM], V[2 * X_MAXM], D[2], W[2];
     double tv[2 * (4 * X_MAXM + 8)];
-    x_rows(X, 2, sv, Q, V, D, W, tv);
+    if (!g->t0_ok) {
+        int w1, w2, w3;
+        x_widths(g->ph, &w1, &w2, &w3);
+        x_tvals(g, 0.0, g->t0, g->t0 + w1, g->t0 + w1 + w2, g->t0 + w1 + w2 + w3, g->t0 + w1 + w2 + w3 + 1);
+        g->t0_ok = 1;
+    }
+    x_rows(X, 2, sv, Q, V, D, W, tv, g->t0);
     memcpy(x, Q + m, sizeof(double) * m);
     memcpy(v, V + m, sizeof(double) * m);
     *d = D[1];
