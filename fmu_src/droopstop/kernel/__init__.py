@@ -36,7 +36,9 @@ gap's samples as sums of exponentials advanced by one complex product per sample
 of the reference's scan taken only where a bound of the samples' difference from the reference's
 cannot change it, the window the reference's otherwise; and its batched output rows with their
 energy books (:meth:`ExactScan.rows`, ds_modal_rows), from numpy's own values of exp, cos, sin and
-power, every other operation the reference's in its order.
+power, every other operation the reference's in its order.  A drop's whole advance through its
+output times is one call (:mod:`droopstop.kernel.exact`, ds_exact_run), with libm's functions
+where a self-test finds them to be numpy's.
 
 The numpy implementation stays the reference: ``DROOPSTOP_KERNEL=reference`` selects it, and it is
 what runs wherever the kernel cannot be loaded (no compiler, another platform), after one logged

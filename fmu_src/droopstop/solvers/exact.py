@@ -27,6 +27,12 @@ the array forms' IEEE operations in Python floats.  All of it bit for bit: a las
 the refined gap moves the 9.7 deg drop's impact loss by 3.3e-10 of its range (measured), so these
 must be the reference's numbers, not nearly them.
 
+Where droopstop.kernel.exact's ExactRun takes a run (no load table, held or state load or work
+limit; no critically damped or damped rigid mode; no inside-the-stop rule), the whole of
+:meth:`ExactModalSolver.advance_through` is one C call (ds_exact_run): this module's arithmetic
+to the bit, with libm's exp, cos, sin, cexp, hypot and pow and numpy's complex product where a
+self-test finds them to be numpy's (:meth:`advance_through_reference` is this module's own).
+
 Damping dissipation per mode comes from the exact modal energy identity (no quadrature)::
 
     c int q'^2 ds = -[1/2 q'^2 + 1/2 omega^2 q^2] + [f q] - f1 int q ds
