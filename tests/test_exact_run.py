@@ -107,8 +107,8 @@ def test_the_self_test_refuses_a_numpy_whose_functions_round_otherwise(engine, m
             return getattr(np, name)
 
         @staticmethod
-        def exp(x):
-            return np.nextafter(np.exp(x), np.inf)
+        def exp(x):  # (the real exp one ulp up; the complex one as it is)
+            return np.exp(x) if np.iscomplexobj(x) else np.nextafter(np.exp(x), np.inf)
 
     monkeypatch.setattr(KX, "np", OneUlpOff())
     ok, why = run._self_test(run.lib)

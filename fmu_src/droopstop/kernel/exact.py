@@ -122,42 +122,44 @@ class ExactRun:
         def mixed(a, b):  # (half of each kind, in random places)
             return np.concatenate([a, b])[rng.permutation(len(a) + len(b))][: len(a)]
 
-        draws = {
-            "exp": lambda k: mixed(-rng.exponential(30.0, k), rng.uniform(-1e-3, 1e-3, k)),
-            "trig": lambda k: mixed(rng.uniform(0, 2e4, k), rng.uniform(0, 1e-2, k)),
-            "pow": lambda k: rng.uniform(0, 1.5, k) * 10.0 ** rng.uniform(-6, 0, k),
-        }
-        for k in lengths:
-            x = draws["exp"](k)
-            if probe(0, x).tobytes() != np.exp(x).tobytes():
-                return False, "libm's exp is not numpy's"
-            x = draws["trig"](k)
-            if probe(1, x).tobytes() != np.cos(x).tobytes() or probe(2, x).tobytes() != np.sin(x).tobytes():
-                return False, "libm's cos or sin is not numpy's"
-            x = draws["pow"](k)
-            if probe(3, x).tobytes() != (x**3).tobytes() or probe(4, x).tobytes() != (x**4).tobytes():
-                return False, "libm's pow is not numpy's power"
-            y = rng.normal(size=k) * 10.0 ** rng.uniform(-8, 2, k)
-            if probe(5, x, y).tobytes() != np.hypot(x, y).tobytes():
-                return False, "libm's hypot is not numpy's"
-            re, im = draws["exp"](k), draws["trig"](k)
-            z = np.exp(re + 1j * im)
-            if probe(6, re, im, 2 * k).tobytes() != z.view(float).tobytes():
-                return False, "libm's cexp is not numpy's complex exp"
-        # the complex product: fused or plain, whichever is numpy's for every draw (else none)
-        pairs = []
-
         def spread(k):
             return rng.normal(size=k) * 10.0 ** rng.uniform(-6, 6, k)
 
+        # numpy's values array by array (one per length), libm's in one probe of them all
+        cases = {"exp": ([], [], None), "cos": ([], [], None), "sin": ([], [], None), "x**3": ([], [], None),
+                 "x**4": ([], [], None), "hypot": ([], [], []), "cexp": ([], [], [])}  # fmt: skip
+        for k in lengths:
+            x = mixed(-rng.exponential(30.0, k), rng.uniform(-1e-3, 1e-3, k))
+            cases["exp"][0].append(x), cases["exp"][1].append(np.exp(x))
+            x = mixed(rng.uniform(0, 2e4, k), rng.uniform(0, 1e-2, k))
+            cases["cos"][0].append(x), cases["cos"][1].append(np.cos(x))
+            cases["sin"][0].append(x), cases["sin"][1].append(np.sin(x))
+            x = rng.uniform(0, 1.5, k) * 10.0 ** rng.uniform(-6, 0, k)
+            cases["x**3"][0].append(x), cases["x**3"][1].append(x**3)
+            cases["x**4"][0].append(x), cases["x**4"][1].append(x**4)
+            y = rng.normal(size=k) * 10.0 ** rng.uniform(-8, 2, k)
+            cases["hypot"][0].append(x), cases["hypot"][2].append(y), cases["hypot"][1].append(np.hypot(x, y))
+            re = mixed(-rng.exponential(30.0, k), rng.uniform(-1e-3, 1e-3, k))
+            im = mixed(rng.uniform(0, 2e4, k), rng.uniform(0, 1e-2, k))
+            cases["cexp"][0].append(re), cases["cexp"][2].append(im)
+            cases["cexp"][1].append(np.exp(re + 1j * im).view(float))
+        for fn, (name, (xs, want, ys)) in enumerate(cases.items()):
+            x, w = np.concatenate(xs), np.concatenate(want)
+            y = None if ys is None else np.concatenate(ys)
+            if probe(fn, x, y, len(w)).tobytes() != w.tobytes():
+                what = "numpy's complex exp" if name == "cexp" else f"numpy's {name}"
+                return False, f"libm's {name} is not {what}"
+        # the complex product: fused or plain, whichever is numpy's for every draw (else none)
+        a_all, b_all, want_all = [], [], []
         for k in lengths:
             a, b = spread(k) + 1j * spread(k), spread(k) + 1j * spread(k)
             s = rng.uniform(0, 1, k)
-            pairs += [(a, b, a * b), (a, s + 0j, a * s), (a, np.full(k, b[0]), a * b[0])]
+            for bb, w in ((b, a * b), (s + 0j, a * s), (np.full(k, b[0]), a * b[0])):
+                a_all.append(a), b_all.append(bb), want_all.append(w)
+        a, b, want = (np.concatenate(v) for v in (a_all, b_all, want_all))
         for fused in (1, 0):
             lib.ds_exact_configure(fused)
-            if all(probe(7, a.view(float), b.view(float), 2 * len(a)).tobytes() == want.view(float).tobytes()
-                   for a, b, want in pairs):  # fmt: skip
+            if probe(7, a.view(float), b.view(float), 2 * len(a)).tobytes() == want.view(float).tobytes():
                 self.fused = fused
                 return True, ""
         return False, "numpy's complex product is neither the plain nor the fused form here"
