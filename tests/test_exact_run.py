@@ -131,3 +131,31 @@ def test_without_the_compiled_run_the_python_path_runs(engine, model_blade_model
     assert KX.exact_run() is None
     r = simulate_drop(model_blade_model.blade, 9.7 * DEG, "exact", 4, "modal", model=model_blade_model, t_end=0.2)
     assert r.ok and len(r.events) > 0
+
+
+@pytest.mark.cpu_sensitive
+def test_random_drops_compiled_or_not_are_the_references_to_the_bit(engine, model_blade_model, monkeypatch):
+    """40 drops drawn at random (method, modes 1-12, damping none, modal or proportional, angle
+    0.01-30 deg, output intervals 1e-5 to 0.2 s, lengths 1e-4 to 0.7 s): each the reference's to
+    the bit, whether the compiled run takes it or the Python path does (a critically damped mode,
+    exact_thesis's inside-the-stop rule)."""
+    import random
+
+    engine("compiled")
+    rng = random.Random(13)
+    run = KX.exact_run()
+    compiled = 0
+    for _ in range(40):
+        kw = dict(t_end=rng.choice([1e-4, 0.003, 0.05, 0.3]), output_dt=rng.choice([1e-5, 7e-5, 1e-3, 2.5e-3, 0.2]))
+        method = rng.choice(["exact", "exact", "exact_thesis"])
+        args = (rng.choice([0.01, 2.6, 5.2, 9.7, 30.0]) * DEG, method, rng.choice([1, 2, 4, 8, 12]))
+        damping = rng.choice(["modal", "none", "proportional"])
+        m = model_blade_model
+        before = run.runs
+        fast = simulate_drop(m.blade, *args, damping, model=m, **kw)
+        compiled += run.runs > before
+        with monkeypatch.context() as mp:
+            mp.setattr(ExactModalSolver, "advance_through", ExactModalSolver.advance_through_reference)
+            ref = simulate_drop(m.blade, *args, damping, model=m, **kw)
+        assert _bits(fast) == _bits(ref), (args, damping, kw)
+    assert 10 < compiled < 40  # (both paths met)
