@@ -1801,6 +1801,15 @@ typedef struct {
     int r_np, key_np;                  /* the refined time is a numpy scalar in the reference (below) */
 } ds_xctx;
 
+/* one term of the compiled scan's closed form (ModalSolution.terms): its rate lambda, the
+ * amplitudes of q and q' and its mode */
+static void x_term(ds_xseg *g, int *t, double lre, double lim, double ar, double ai, double br, double bi, int mode)
+{
+    const int k = (*t)++;
+    g->tlre[k] = lre, g->tlim[k] = lim, g->tar[k] = ar, g->tai[k] = ai, g->tbr[k] = br, g->tbi[k] = bi;
+    g->tmode[k] = mode;
+}
+
 /* ModalSolution.__init__, _point_plan, batch_operands and ExactModalSolver._batch's books (en) for
  * the segment from q0, v0 with f0 = the phase's load, f1 = 0 */
 static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const double *v0)
@@ -1886,16 +1895,10 @@ static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const d
             sp[9 * m + i] = p1 / 2;
             sp[10 * m + i] = p2 / 3;
             sp[11 * m + i] = p3 / 4;
-            /* the terms: every mode */
-            g->tlre[i] = ph->lre[i];
-            g->tlim[i] = ph->lim[i];
-            g->tar[i] = g->a0r[i];
-            g->tai[i] = g->a0i[i];
-            g->tbr[i] = g->a1r[i];
-            g->tbi[i] = g->a1i[i];
-            g->tmode[i] = i;
         }
-        g->nt = m;
+        int t = 0; /* the terms: every mode */
+        for (int i = 0; i < m; i++) x_term(g, &t, ph->lre[i], ph->lim[i], g->a0r[i], g->a0i[i], g->a1r[i], g->a1i[i], i);
+        g->nt = t;
         M->simple = 1;
         M->cubic = g->cubic;
         M->sp = sp;
@@ -1916,13 +1919,7 @@ static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const d
             C[8] = ph->w2[i];
             g->rates[j] = -sg;
             g->wdu[j] = wd;
-            g->tlre[t] = -sg;
-            g->tlim[t] = wd;
-            g->tar[t] = A[j];
-            g->tai[t] = -B[j];
-            g->tbr[t] = C[4];
-            g->tbi[t] = -C[5];
-            g->tmode[t++] = i;
+            x_term(g, &t, -sg, wd, A[j], -B[j], C[4], -C[5], i);
         }
         for (int j = 0; j < ph->no; j++) {
             const int i = ph->io[j];
@@ -1939,26 +1936,11 @@ static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const d
             g->rates[ph->nu + j] = ph->r1[j];
             g->rates[ph->nu + ph->no + j] = ph->r2[j];
         }
-        for (int j = 0; j < ph->no; j++) {
-            const int i = ph->io[j];
-            g->tlre[t] = ph->r1[j];
-            g->tlim[t] = 0.0;
-            g->tar[t] = g->oc[9 * j + 2];
-            g->tai[t] = 0.0;
-            g->tbr[t] = g->oc[9 * j + 4];
-            g->tbi[t] = 0.0;
-            g->tmode[t++] = i;
-        }
-        for (int j = 0; j < ph->no; j++) {
-            const int i = ph->io[j];
-            g->tlre[t] = ph->r2[j];
-            g->tlim[t] = 0.0;
-            g->tar[t] = g->oc[9 * j + 3];
-            g->tai[t] = 0.0;
-            g->tbr[t] = g->oc[9 * j + 5];
-            g->tbi[t] = 0.0;
-            g->tmode[t++] = i;
-        }
+        for (int r = 0; r < 2; r++) /* (each overdamped mode's two rates: the r1 terms, then the r2) */
+            for (int j = 0; j < ph->no; j++) {
+                const double *C = g->oc + 9 * j;
+                x_term(g, &t, r ? ph->r2[j] : ph->r1[j], 0.0, C[2 + r], 0.0, C[4 + r], 0.0, ph->io[j]);
+            }
         g->nt = t;
         for (int j = 0; j < ph->nu + ph->no; j++) {
             const int i = j < ph->nu ? ph->iu[j] : ph->io[j - ph->nu];
