@@ -22,6 +22,7 @@ Three models, each giving per-condition modal ratios and, for physical space, a 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -56,7 +57,13 @@ def fit_proportional(omega, zeta) -> tuple[float, float]:
 
 
 def thesis_proportional_constants() -> dict:
-    """(alpha, eta) per condition fitted to Table 3-4's physical-space column at Table 3-2's frequencies."""
+    """(alpha, eta) per condition fitted to Table 3-4's physical-space column at Table 3-2's frequencies
+    (a new dict of the fit, which every default Damping asks for: made once)."""
+    return dict(_thesis_proportional_fit())
+
+
+@functools.lru_cache(maxsize=1)
+def _thesis_proportional_fit() -> dict:
     T = thesis_tables()
     t = T["table_3_4_modal_damping_percent_critical"]
     f = T["table_3_2_model_blade_frequencies_hz"]

@@ -273,8 +273,14 @@ def simulate_drop(
     tic = time.perf_counter()
     first = solver.snapshot()
     with single():  # small matrices: one BLAS thread, the same numbers on any core count (droopstop.threads)
-        snaps, ok, msg = solver.advance_through(times[1:])
-    snaps.insert(0, first)
+        # (the exact method's compiled run hands its snapshots over as columns: SnapshotColumns)
+        as_columns = getattr(solver, "advance_through_columns", None)
+        got = None if as_columns is None else as_columns(times[1:])
+        snaps, ok, msg = solver.advance_through(times[1:]) if got is None else got
+    if isinstance(snaps, SnapshotColumns):
+        snaps = SnapshotColumns.of_snapshots([first]).join(snaps)
+    else:
+        snaps.insert(0, first)
     status, message = ("finished", "") if ok else ("failed", msg)
     rows = batch_rows(system, snaps, solver.loads if solver.loads.active else None)
     wall = time.perf_counter() - tic
@@ -300,10 +306,59 @@ def simulate_drop(
     return _result(rows, solver.events, meta, status, message)
 
 
-def batch_rows(system: ImpactSystem, snaps: list, loads=None) -> dict:
-    """Output columns of solver snapshots, computed per contact status in one vectorised pass;
-    ``loads(t) -> (n,)``: the external load, when there is one (a stop moment from equilibrium
-    depends on it)."""
+@dataclass
+class SnapshotColumns:
+    """Solver snapshots (ImpactSolver.snapshot's tuples) as columns over k of them: ``t`` (k,) [s],
+    ``status`` (k,) int, ``X``, ``V`` (k, mx) (the m coordinates of the row's status first),
+    ``books`` (k, 5): dissipated, impact loss, external work [J], contacts, the last contact's time
+    [s]; ``ms``: status -> m."""
+
+    t: np.ndarray
+    status: np.ndarray
+    X: np.ndarray
+    V: np.ndarray
+    books: np.ndarray
+    ms: dict
+
+    @classmethod
+    def of_rows(cls, rows: np.ndarray, head: int, mx: int, ms: dict) -> SnapshotColumns:
+        """From rows (k, head + 2 mx): t, status, the five books, then x and v (step.c's)."""
+        return cls(rows[:, 0].copy(), rows[:, 1].astype(int), rows[:, head : head + mx], rows[:, head + mx :],
+                   rows[:, 2:7].copy(), dict(ms))  # fmt: skip
+
+    @classmethod
+    def of_snapshots(cls, snaps: list) -> SnapshotColumns:
+        """From snapshot tuples."""
+        ms = {int(s[1]): len(s[2]) for s in snaps}
+        mx = max(ms.values())
+        X, V = np.zeros((len(snaps), mx)), np.zeros((len(snaps), mx))
+        for i, s in enumerate(snaps):
+            X[i, : len(s[2])], V[i, : len(s[3])] = s[2], s[3]
+        books = np.array([s[4:9] for s in snaps], dtype=float).reshape(len(snaps), 5)
+        t = np.array([s[0] for s in snaps], dtype=float)
+        return cls(t, np.array([s[1] for s in snaps], dtype=int), X, V, books, ms)
+
+    def join(self, other: SnapshotColumns) -> SnapshotColumns:
+        """These snapshots, then ``other``'s."""
+        mx = max(self.X.shape[1], other.X.shape[1])
+
+        def pad(a):
+            return a if a.shape[1] == mx else np.hstack([a, np.zeros((len(a), mx - a.shape[1]))])
+
+        return SnapshotColumns(np.concatenate([self.t, other.t]), np.concatenate([self.status, other.status]),
+                               np.vstack([pad(self.X), pad(other.X)]), np.vstack([pad(self.V), pad(other.V)]),
+                               np.vstack([self.books, other.books]), {**self.ms, **other.ms})  # fmt: skip
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+
+def batch_rows(system: ImpactSystem, snaps, loads=None) -> dict:
+    """Output columns of solver snapshots (tuples, or a :class:`SnapshotColumns`), computed per
+    contact status in one vectorised pass; ``loads(t) -> (n,)``: the external load, when there is
+    one (a stop moment from equilibrium depends on it)."""
+    if isinstance(snaps, SnapshotColumns):
+        return _batch_columns(system, snaps, loads)
     k = len(snaps)
     t = np.array([s[0] for s in snaps])
     status = np.array([s[1] for s in snaps], dtype=int)
@@ -320,11 +375,32 @@ def batch_rows(system: ImpactSystem, snaps: list, loads=None) -> dict:
         X = np.array([s[2] for s in rows], dtype=float)
         V = np.array([s[3] for s in rows], dtype=float)
         F = None if loads is None else np.vstack([loads(snaps[i][0]) for i in idx])
-        out = system.batch_outputs(int(st), X, V, F)
-        for name, val in out.items():
-            if name not in cols:
-                cols[name] = np.zeros((k, n_g)) if name == "strain" else np.zeros(k)
-            cols[name][idx] = val
+        _put_outputs(cols, system.batch_outputs(int(st), X, V, F), idx, k, n_g)
+    return cols
+
+
+def _put_outputs(cols: dict, out: dict, idx: np.ndarray, k: int, n_g: int) -> None:
+    """One status's outputs ``out`` into the columns at rows ``idx``."""
+    for name, val in out.items():
+        if name not in cols:
+            cols[name] = np.zeros((k, n_g)) if name == "strain" else np.zeros(k)
+        cols[name][idx] = val
+
+
+def _batch_columns(system: ImpactSystem, c: SnapshotColumns, loads=None) -> dict:
+    """:func:`batch_rows` of a :class:`SnapshotColumns` (the same numbers: each status's states as
+    one array of its rows)."""
+    k = len(c)
+    cols: dict = {"t": c.t, "contact": c.status != FREE}
+    for i, name in enumerate(("dissipated", "impact_loss", "external_work", "n_contacts", "last_contact_time")):
+        cols[name] = c.books[:, i].copy()
+    n_g = len(system.gauges)
+    for st in np.unique(c.status):
+        idx = np.flatnonzero(c.status == st)
+        m = c.ms[int(st)]
+        X, V = c.X[idx, :m], c.V[idx, :m]
+        F = None if loads is None else np.vstack([loads(c.t[i]) for i in idx])
+        _put_outputs(cols, system.batch_outputs(int(st), X, V, F), idx, k, n_g)
     return cols
 
 

@@ -32,6 +32,7 @@ import logging
 import numpy as np
 
 from ..solvers.base import RUNNING
+from . import _addr  # (an array's data address through its buffer: a third of a.ctypes.data's cost)
 
 LOG = logging.getLogger("droopstop.kernel")
 
@@ -66,10 +67,6 @@ class _XRun(ctypes.Structure):
         + [(k, ctypes.c_int) for k in ("why", "pending", "t_np")]
         + [("px", _D), ("pv", _D)]
     )
-
-
-def _addr(a) -> int:
-    return a.ctypes.data
 
 
 def _c(a, dtype=float):
@@ -266,9 +263,11 @@ class ExactRun:
         return out
 
     # ------------------------------------------------------------------ the run
-    def advance_through(self, solver, times, phases) -> tuple[list, bool, str]:
+    def advance_through(self, solver, times, phases, columns: bool = False) -> tuple:
         """ExactModalSolver.advance_through of ``solver`` (``phases``: what :meth:`serves` gave), bit
-        for bit."""
+        for bit: (snapshots, ok, message).  ``columns``: the snapshots as one
+        droopstop.drop.SnapshotColumns, not as tuples, where the whole run was the call's (else the
+        tuples all the same)."""
         times = np.array(times, dtype=float).ravel()
         n = len(times)
         n_status = max(phases) + 1
@@ -305,8 +304,9 @@ class ExactRun:
                 _addr(times), _addr(work), _addr(sw_work),
             )  # fmt: skip
             self._store(r, solver, state, events)
-            snaps += self._snaps(rows, done, r.i, phases, solver.events)
-            done = r.i
+            if not columns:
+                snaps += self._snaps(rows, done, r.i, phases, solver.events)
+                done = r.i
             if why == 1:  # an event for Python's switch (its first of a kind in the process, or a full buffer)
                 ev = solver.system.phases[r.contact].events[r.pending]
                 m = solver.system.phases[r.contact].n
@@ -324,7 +324,14 @@ class ExactRun:
             break
         self._finish(solver)
         if why == 0:
+            if columns:
+                from ..drop import SnapshotColumns
+
+                ms = {st: p[0].m for st, p in phases.items()}
+                return SnapshotColumns.of_rows(rows[:n], ROW_HEAD, mx, ms), True, ""
             return snaps, True, ""
+        if columns:  # (the rows so far as tuples, then the reference's)
+            snaps, done = self._snaps(rows, 0, r.i, phases, solver.events), r.i
         # the rest is the reference's, from the state the call left (a time it refuses, a failure)
         rest, ok, msg = type(solver).advance_through_reference(solver, times[done:].tolist())
         return snaps + rest, ok, msg

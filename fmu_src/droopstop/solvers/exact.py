@@ -804,6 +804,16 @@ class ExactModalSolver(ImpactSolver):
             return run.advance_through(self, times, phases)
         return self.advance_through_reference(times)
 
+    def advance_through_columns(self, times):
+        """:meth:`advance_through` with its snapshots as one droopstop.drop.SnapshotColumns where the
+        compiled run takes it (a list of tuples where it falls back on the way), or None where it
+        does not take the run (nothing done)."""
+        run = exact_run()
+        phases = None if run is None else run.serves(self)
+        if phases is None:
+            return None
+        return run.advance_through(self, times, phases, columns=True)
+
     def advance_through_reference(self, times) -> tuple[list, bool, str]:
         """:meth:`ImpactSolver.advance_through` with the outputs between events in one evaluation.
 
