@@ -159,3 +159,20 @@ def test_random_drops_compiled_or_not_are_the_references_to_the_bit(engine, mode
             ref = simulate_drop(m.blade, *args, damping, model=m, **kw)
         assert _bits(fast) == _bits(ref), (args, damping, kw)
     assert 10 < compiled < 40  # (both paths met)
+
+
+def test_the_scans_scalar_form_gives_the_same_drop(engine, model_blade_model, monkeypatch, tmp_path):
+    """ds_exact_scan's interior samples, two terms per register, and their plain-C form
+    (-DDS_SCALAR) sum in other orders; both are within the window's certified bound, so the drop is
+    the same to the bit (and the compiled run took it both times)."""
+    engine("compiled")
+    m = model_blade_model
+    a = simulate_drop(m.blade, 9.7 * DEG, "exact", 4, "modal", model=m, t_end=0.5)
+    monkeypatch.setenv("DROOPSTOP_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(K, "CFLAGS", [*K.CFLAGS, "-DDS_SCALAR"])
+    engine("compiled")
+    assert K.load() is not None and (tmp_path / "cache" / K.library_name()).is_file()
+    run = KX.exact_run()
+    b = simulate_drop(m.blade, 9.7 * DEG, "exact", 4, "modal", model=m, t_end=0.5)
+    assert run.runs == 1 and len(a.events) > 3
+    assert _bits(a) == _bits(b)
