@@ -358,49 +358,46 @@ def batch_rows(system: ImpactSystem, snaps, loads=None) -> dict:
     contact status in one vectorised pass; ``loads(t) -> (n,)``: the external load, when there is
     one (a stop moment from equilibrium depends on it)."""
     if isinstance(snaps, SnapshotColumns):
-        return _batch_columns(system, snaps, loads)
+        c = snaps
+
+        def states(st, idx):
+            m = c.ms[st]
+            return c.X[idx, :m], c.V[idx, :m], c.t[idx]
+
+        return _output_columns(system, c.t, c.status, c.books, states, loads)
     k = len(snaps)
     t = np.array([s[0] for s in snaps])
     status = np.array([s[1] for s in snaps], dtype=int)
-    cols: dict = {"t": t, "contact": status != FREE}
     # (one conversion of the five books' columns, and of each status's states: np.array of the
     # rows, not np.vstack, which makes each row a 2-d array first; the same numbers)
     books = np.array([s[4:9] for s in snaps], dtype=float).reshape(k, 5)
+
+    def rows_of(st, idx):
+        rows = [snaps[i] for i in idx.tolist()]
+        X = np.array([s[2] for s in rows], dtype=float)
+        V = np.array([s[3] for s in rows], dtype=float)
+        return X, V, [s[0] for s in rows]
+
+    return _output_columns(system, t, status, books, rows_of, loads)
+
+
+def _output_columns(system: ImpactSystem, t, status, books, states, loads) -> dict:
+    """:func:`batch_rows`' columns from the snapshots' times ``t`` (k,), statuses (k,), books (k, 5)
+    and ``states(status, idx) -> (X, V, times)``, the states of the snapshots ``idx`` of a status
+    (each status's outputs in one ImpactSystem.batch_outputs)."""
+    k = len(t)
+    cols: dict = {"t": t, "contact": status != FREE}
     for i, name in enumerate(("dissipated", "impact_loss", "external_work", "n_contacts", "last_contact_time")):
         cols[name] = books[:, i].copy()
     n_g = len(system.gauges)
     for st in np.unique(status):
         idx = np.flatnonzero(status == st)
-        rows = [snaps[i] for i in idx.tolist()]
-        X = np.array([s[2] for s in rows], dtype=float)
-        V = np.array([s[3] for s in rows], dtype=float)
-        F = None if loads is None else np.vstack([loads(snaps[i][0]) for i in idx])
-        _put_outputs(cols, system.batch_outputs(int(st), X, V, F), idx, k, n_g)
-    return cols
-
-
-def _put_outputs(cols: dict, out: dict, idx: np.ndarray, k: int, n_g: int) -> None:
-    """One status's outputs ``out`` into the columns at rows ``idx``."""
-    for name, val in out.items():
-        if name not in cols:
-            cols[name] = np.zeros((k, n_g)) if name == "strain" else np.zeros(k)
-        cols[name][idx] = val
-
-
-def _batch_columns(system: ImpactSystem, c: SnapshotColumns, loads=None) -> dict:
-    """:func:`batch_rows` of a :class:`SnapshotColumns` (the same numbers: each status's states as
-    one array of its rows)."""
-    k = len(c)
-    cols: dict = {"t": c.t, "contact": c.status != FREE}
-    for i, name in enumerate(("dissipated", "impact_loss", "external_work", "n_contacts", "last_contact_time")):
-        cols[name] = c.books[:, i].copy()
-    n_g = len(system.gauges)
-    for st in np.unique(c.status):
-        idx = np.flatnonzero(c.status == st)
-        m = c.ms[int(st)]
-        X, V = c.X[idx, :m], c.V[idx, :m]
-        F = None if loads is None else np.vstack([loads(c.t[i]) for i in idx])
-        _put_outputs(cols, system.batch_outputs(int(st), X, V, F), idx, k, n_g)
+        X, V, times = states(int(st), idx)
+        F = None if loads is None else np.vstack([loads(tk) for tk in times])
+        for name, val in system.batch_outputs(int(st), X, V, F).items():
+            if name not in cols:
+                cols[name] = np.zeros((k, n_g)) if name == "strain" else np.zeros(k)
+            cols[name][idx] = val
     return cols
 
 

@@ -1303,17 +1303,12 @@ class Locator:
             return None
         key = ("compiled_switch", src, dst)
         cache = system.method_cache
-        entry = cache.get(key)
-        a, b = system.phases[src], system.phases[dst]
+        entry, made = self.switch_entry(system, src, dst)
         if entry is False:
             return None
-        if entry is not None:
-            refs = entry[1]  # (the phases' coordinates it was made for: the same arrays at every speed)
-            if refs[0] is a.T and refs[1] is b.T and refs[2] is a.o and refs[3] is b.o:
-                return self._switched(entry, system, x, v)
-        entry = self._switch_operands(system, src, dst, a, b)
+        if not made:
+            return self._switched(entry, system, x, v)
         if entry is not None and entry[3] in self._switch_verified:
-            cache[key] = entry
             got = self._switched(entry, system, x, v)
             if got is not None:
                 return got
@@ -1332,6 +1327,30 @@ class Locator:
         cache[key] = entry
         self._switch_verified.add(entry[3])
         return ref
+
+    def switch_entry(self, system, src: int, dst: int):
+        """(entry, made) of the compiled switch ``src`` -> ``dst`` of ``system`` for its phases now:
+        the system's cached entry (made False: its kind was verified when it was cached), else
+        ds_switch's operands made now (made True; cached here where their kind is verified in this
+        process, else for :meth:`switch` to verify), None where they do not serve, False where the
+        pair stays the reference's.  (None, True) where scipy's BLAS or einsum's order is not
+        numpy's."""
+        if not (self.numpy_bits and self.einsum_order):
+            return None, True
+        key = ("compiled_switch", src, dst)
+        cache = system.method_cache
+        entry = cache.get(key)
+        if entry is False:
+            return False, False
+        a, b = system.phases[src], system.phases[dst]
+        if entry is not None:
+            refs = entry[1]  # (the phases' coordinates it was made for: the same arrays at every speed)
+            if refs[0] is a.T and refs[1] is b.T and refs[2] is a.o and refs[3] is b.o:
+                return entry, False
+        entry = self._switch_operands(system, src, dst, a, b)
+        if entry is not None and entry[3] in self._switch_verified:
+            cache[key] = entry
+        return entry, True
 
     def _switch_operands(self, system, src, dst, a, b):
         """(struct address, (the phases' T and o, for the cache's check), (struct, arrays kept), the

@@ -222,28 +222,16 @@ class ExactRun:
         return got
 
     def _switches(self, solver, status, got) -> None:
-        """The compiled switch of each event of ``status`` where the Locator has verified it in this
-        process (its cache's entry), else NULL (the call returns for Python's, which verifies it)."""
-        system, loc = solver.system, self.loc
+        """The compiled switch of each event of ``status`` where the Locator has verified its kind in
+        this process (Locator.switch_entry), else NULL (the call returns for Python's switch, which
+        verifies it)."""
+        loc = self.loc
         ph, sw, need = got[2], got[3], got[4]
         for e, ev in enumerate(ph.events):
             if sw[e]:
                 continue
-            key = ("compiled_switch", status, ev.target)
-            a, b = ph, system.phases[ev.target]
-            entry = system.method_cache.get(key)
-            if entry is None and loc.numpy_bits and loc.einsum_order:
-                # (a new system: its operands, compiled where their kind is verified in this process,
-                # as Locator.switch makes them)
-                entry = loc._switch_operands(system, status, ev.target, a, b)
-                if entry is not None and entry[3] in loc._switch_verified:
-                    system.method_cache[key] = entry
-                else:
-                    continue
-            if not entry or entry[3] not in loc._switch_verified:
-                continue
-            refs = entry[1]
-            if refs[0] is a.T and refs[1] is b.T and refs[2] is a.o and refs[3] is b.o and entry[2][0].transfer:
+            entry, _ = loc.switch_entry(solver.system, status, ev.target)
+            if entry and entry[3] in loc._switch_verified and entry[2][0].transfer:
                 sw[e] = entry[0]
                 need[e] = entry[2][2]
                 got[1] += (entry,)  # (kept alive with the struct)
@@ -290,7 +278,6 @@ class ExactRun:
         self._load(r, solver, state)
         snaps: list = []
         done = 0
-        ok, msg = True, ""
         while True:
             table = (ctypes.c_void_p * n_status)()
             need = 8

@@ -1748,7 +1748,7 @@ typedef struct {
 typedef struct {
     const ds_xphase *ph;
     int m, cubic;
-    double a_[X_MAXM], b[X_MAXM], m4[X_MAXM], q0[X_MAXM], v0[X_MAXM];
+    double a_[X_MAXM], b[X_MAXM], m4[X_MAXM];
     double uc[9 * X_MAXM], oc[9 * X_MAXM], rc[4 * X_MAXM], sp[12 * X_MAXM], en[4 * X_MAXM];
     double rates[X_MAXM + X_MAXM], wdu[X_MAXM]; /* general: e^(rates s), cos/sin (wd s) */
     double a0r[X_MAXM], a0i[X_MAXM], a1r[X_MAXM], a1i[X_MAXM]; /* the one form's amplitudes */
@@ -1795,7 +1795,6 @@ typedef struct {
     double g4[64], g_start[64];
     ds_xscan xs[64];
     double xsbuf[64][8 * 2 * X_MAXM];
-    int xs_ok[64];
     int fail;                          /* a reference exception (brentq's) or NaN: the rest is the reference's */
     int ev;                            /* the event refined */
     int r_np, key_np;                  /* the refined time is a numpy scalar in the reference (below) */
@@ -1821,8 +1820,6 @@ static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const d
     double u0[X_MAXM], ud0[X_MAXM], f1[X_MAXM];
     for (int i = 0; i < m; i++) {
         f1[i] = 0.0;
-        g->q0[i] = q0[i];
-        g->v0[i] = v0[i];
         double b = f1[i] / ph->wp2[i], a = (ph->f[i] - ph->c[i] * b) / ph->wp2[i];
         g->b[i] = ph->pos[i] ? b : 0.0;
         g->a_[i] = ph->pos[i] ? a : 0.0;
@@ -1974,7 +1971,7 @@ static void x_segment(ds_xctx *X, const ds_xphase *ph, const double *q0, const d
         P[5 * m + i] = 2 * P[2 * m + i];
         P[6 * m + i] = 3 * P[3 * m + i];
     }
-    for (int e = 0; e < ph->n_ev && e < 64; e++) X->have_const[e] = X->xs_ok[e] = 0;
+    for (int e = 0; e < ph->n_ev && e < 64; e++) X->have_const[e] = 0;
     X->key_ok = 0;
     g->t0_ok = 0;
 }
@@ -2196,7 +2193,6 @@ static void x_constants(ds_xctx *X, int e)
     ag[0] += fabs(ph->eoff[e]);
     for (int k = 0; k < 4; k++) x->pg[k] = pg[k], x->ag[k] = ag[k];
     for (int k = 0; k < 3; k++) x->pd[k] = pg[4 + k], x->ad[k] = ag[4 + k];
-    X->xs_ok[e] = 1;
     X->have_const[e] = 1;
 }
 
@@ -2338,7 +2334,9 @@ static int x_step(ds_xctx *X, double h)
                 const ds_sw *sw = ph->sw[e];
                 const int dst = ph->target[e];
                 R->t_np = hit_np;
-                if (sw == NULL || R->n_events >= R->ev_cap) { /* (Python's switch, and its record) */
+                /* (Python's switch and its record: no compiled switch, a full buffer, or a target
+                 * status without its struct) */
+                if (sw == NULL || R->n_events >= R->ev_cap || dst >= X->n_status || X->phases[dst] == NULL) {
                     R->pending = e;
                     memcpy(R->px, x, sizeof(double) * X->seg.m);
                     memcpy(R->pv, v, sizeof(double) * X->seg.m);

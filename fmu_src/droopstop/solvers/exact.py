@@ -798,21 +798,21 @@ class ExactModalSolver(ImpactSolver):
         """:meth:`ImpactSolver.advance_through`: compiled whole where droopstop.kernel.exact's ExactRun
         takes the run (its numbers are this method's, bit for bit), else
         :meth:`advance_through_reference`."""
-        run = exact_run()
-        phases = None if run is None else run.serves(self)
-        if phases is not None:
-            return run.advance_through(self, times, phases)
-        return self.advance_through_reference(times)
+        got = self._compiled_run(times, columns=False)
+        return self.advance_through_reference(times) if got is None else got
 
     def advance_through_columns(self, times):
         """:meth:`advance_through` with its snapshots as one droopstop.drop.SnapshotColumns where the
         compiled run takes it (a list of tuples where it falls back on the way), or None where it
         does not take the run (nothing done)."""
+        return self._compiled_run(times, columns=True)
+
+    def _compiled_run(self, times, columns: bool):
+        """droopstop.kernel.exact's ExactRun of the advance through ``times``, or None where it does not
+        take the run (nothing done)."""
         run = exact_run()
         phases = None if run is None else run.serves(self)
-        if phases is None:
-            return None
-        return run.advance_through(self, times, phases, columns=True)
+        return None if phases is None else run.advance_through(self, times, phases, columns=columns)
 
     def advance_through_reference(self, times) -> tuple[list, bool, str]:
         """:meth:`ImpactSolver.advance_through` with the outputs between events in one evaluation.
